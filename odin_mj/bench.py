@@ -1,0 +1,116 @@
+"""`odin-mj bench`: costs measured in one run, as ratios against bare MuJoCo.
+
+Every figure is measured here, on this machine, in this process; ratios compare two loops run
+back to back on the same model so that machine noise cancels as far as it can.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from odin_mj import names
+from odin_mj.physics import OdinPhysics
+
+
+def _best_of(fn: Callable[[], None], repeats: int = 5) -> float:
+    """Shortest wall time of `repeats` calls (s): the least disturbed by other processes."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_physics(n_steps: int = 20000) -> dict:
+    """Our stepping path (Vehicle's: mj_step with nstep + finiteness check) against a bare
+    `mujoco.mj_step` loop on the same model, from the same state."""
+    physics = OdinPhysics.from_pool()
+    model, data = physics.model.ptr, physics.data.ptr
+    bare_data = mujoco.MjData(model)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, names.NEUTRAL_KEY)
+    substeps = 10  # one 20 Hz control period at 200 Hz
+
+    def bare() -> None:
+        mujoco.mj_resetDataKeyframe(model, bare_data, key)
+        for _ in range(n_steps):
+            mujoco.mj_step(model, bare_data)
+
+    def ours() -> None:
+        physics.reset_to_neutral()
+        for _ in range(n_steps // substeps):
+            physics.step_physics(substeps)
+
+    t_bare, t_ours = _best_of(bare), _best_of(ours)
+    return {
+        "bare_mj_step_us": 1e6 * t_bare / n_steps,
+        "our_step_us": 1e6 * t_ours / n_steps,
+        "physics_overhead_ratio": t_ours / t_bare,
+    }
+
+
+def bench_controller(n_calls: int = 2000) -> dict:
+    """Cost of one controller period's Python work (measure, control, allocate, set thrust)."""
+    from odin_mj.control import VehicleState
+    from odin_mj.vehicle import Vehicle
+
+    out = {}
+    for name in ("adaptive", "pid"):
+        vehicle = Vehicle(OdinPhysics.from_pool(), name)
+        vehicle.setpoint_body = np.array([0.1, 0.05, 0.0])
+
+        def calls(v: Vehicle = vehicle) -> None:
+            for _ in range(n_calls):
+                state = VehicleState.from_physics(v.physics)
+                wrench = v.controller.wrench(v.setpoint_body, state)
+                v.physics.set_thrust(v.allocator.allocate(wrench))
+
+        out[f"controller_{name}_us_per_call"] = 1e6 * _best_of(calls, 3) / n_calls
+    return out
+
+
+def bench_camera(width: int = 160, height: int = 120, n_frames: int = 200) -> dict:
+    """Frames per second of the onboard camera at the training resolution."""
+    from odin_mj.render import CameraRenderer
+
+    physics = OdinPhysics.from_pool()
+    camera = CameraRenderer(physics, names.FRONT_CAMERA, width, height)
+    camera.render()
+
+    def frames() -> None:
+        for _ in range(n_frames):
+            camera.render()
+
+    t = _best_of(frames, 3) / n_frames
+    camera.close()
+    return {
+        "camera_resolution": f"{width}x{height}",
+        "camera_ms_per_frame": 1e3 * t,
+        "camera_fps": 1.0 / t,
+    }
+
+
+#: Measurements run by `odin-mj bench`, in order; later layers add theirs.
+BENCHES: list[Callable[[], dict]] = [bench_physics, bench_controller, bench_camera]
+
+
+def run_all(quick: bool = False) -> dict:
+    """Run every registered measurement; `quick` shortens them (for smoke tests)."""
+    results: dict = {}
+    for bench in BENCHES:
+        if quick:
+            results.update(bench(**_QUICK.get(bench.__name__, {})))
+        else:
+            results.update(bench())
+    return results
+
+
+_QUICK = {
+    "bench_physics": {"n_steps": 2000},
+    "bench_controller": {"n_calls": 100},
+    "bench_camera": {"n_frames": 10},
+}

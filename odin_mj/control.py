@@ -1,0 +1,191 @@
+"""Low-level velocity control: body-velocity set-points to a body wrench.
+
+The behaviors command body velocities (u, v, w) once a second; a controller running at
+`ControllerConfig.rate_hz` (20 Hz by default, 20x faster than the behavior period) turns the
+set-point into a body wrench (Fx, Fy, Fz, Mx, My, Mz; N and N m about the hull centre) while it
+holds the attitude level and the heading at `heading_world` (the paper's vehicle keeps pointing
+along the pool's y axis: heading pi/2). `ThrustAllocator` then maps the wrench to thrusters.
+
+Two controllers share one interface:
+- `AdaptiveVelocityController`: model-free and adaptive, in the spirit of Yuh's adaptive
+  learning controller used by the paper (ref. [18]): it starts with no model of the vehicle and
+  learns, per axis and online, the coefficients of a regressor (inertia, linear and quadratic
+  drag, bias) from the tracking error, with a fixed proportional term on a sliding variable for
+  robustness. Per axis i, with s the tracking error of a reference velocity:
+      tau_i = k_s s + phi^T theta_hat,   d(theta_hat)/dt = Gamma phi s - sigma theta_hat,
+      phi = (d(v_r)/dt, v_r, v|v|, 1).
+  This is the classic Slotine-Li adaptive law with sigma-modification (bounded estimates under
+  disturbances); it is *not* a reproduction of Yuh's controller, whose details the paper omits.
+- `PIDVelocityController`: the baseline, PI on each velocity with a clamped integral and PD on
+  attitude.
+
+Both are pure numpy: they see a `VehicleState` and return a wrench, so they run without MuJoCo.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+#: ODIN's maximum velocity (m/s). The paper (section V): 0.2 m/s is 60 % of it.
+MAX_SPEED_MPS = 0.2 / 0.6
+
+#: Heading the mission holds: body x along the pool's +y axis (world yaw = 90 deg).
+POOL_Y_HEADING = np.pi / 2
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """What the controller measures (all from the navigation sensors)."""
+
+    velocity_body: np.ndarray  #: (u, v, w), m/s, body frame
+    angular_velocity_body: np.ndarray  #: (p, q, r), rad/s, body frame
+    orientation_world: np.ndarray  #: unit quaternion (w, x, y, z), body to world
+
+    @classmethod
+    def from_physics(cls, physics) -> VehicleState:  # noqa: ANN001 (OdinPhysics)
+        return cls(
+            physics.velocity_body(),
+            physics.angular_velocity_body(),
+            physics.orientation_world(),
+        )
+
+
+def checked_setpoint(setpoint: np.ndarray, max_speed: float = MAX_SPEED_MPS) -> np.ndarray:
+    """Validate a body-velocity set-point (m/s): NaN/inf raise, values beyond +-max clamp.
+
+    The clamp is per axis, to ODIN's maximum velocity; it is documented behaviour, not an error,
+    because a coordinator may legitimately ask for full speed on several axes.
+    """
+    setpoint = np.asarray(setpoint, dtype=float)
+    if setpoint.shape != (3,):
+        raise ValueError(f"a velocity set-point is 3 values (u, v, w), got shape {setpoint.shape}")
+    if not np.isfinite(setpoint).all():
+        raise ValueError(f"velocity set-point must be finite, got {setpoint}")
+    return np.clip(setpoint, -max_speed, max_speed)
+
+
+def attitude_error_body(orientation: np.ndarray, heading: float) -> np.ndarray:
+    """Rotation vector (rad, body frame) from the current attitude to level at `heading`."""
+    desired = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+    err = np.empty(3)
+    # mju_subQuat(res, qa, qb): qb * quat(res) = qa, res in qb's frame.
+    mujoco.mju_subQuat(err, desired, np.asarray(orientation, dtype=float))
+    return err
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and rates of the low-level controllers (documented in models/README.md)."""
+
+    rate_hz: float = 20.0  #: control rate; the behavior period is 1 s
+    max_speed_mps: float = MAX_SPEED_MPS  #: set-point clamp per axis
+    heading_world: float = POOL_Y_HEADING  #: yaw to hold (rad)
+    # Adaptive controller.
+    k_s_linear: float = 250.0  #: N per m/s of velocity error
+    k_s_angular: float = 25.0  #: N m per rad/s of the rotational sliding variable
+    lambda_attitude: float = 1.5  #: 1/s: attitude error to reference rate
+    reference_tau_s: float = 0.8  #: time constant of the velocity reference model (s)
+    gamma_linear: tuple[float, ...] = (100.0, 200.0, 400.0, 40.0)  #: adaptation gains
+    gamma_angular: tuple[float, ...] = (5.0, 20.0, 20.0, 10.0)
+    sigma: float = 0.01  #: 1/s: leakage that keeps the estimates bounded
+    # PID baseline.
+    kp_linear: float = 250.0  #: N per m/s
+    ki_linear: float = 30.0  #: N per m
+    integral_limit_n: float = 15.0  #: anti-windup clamp of the integral force (N)
+    kp_attitude: float = 30.0  #: N m per rad
+    kd_attitude: float = 25.0  #: N m per rad/s
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class VelocityController:
+    """Interface: `wrench(setpoint_body, state) -> (6,)`, called at `config.rate_hz`."""
+
+    name = "base"
+
+    def __init__(self, config: ControllerConfig = ControllerConfig()) -> None:
+        self.config = config
+        self.dt = 1.0 / config.rate_hz
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all internal state (integrators, estimates)."""
+
+    def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
+        raise NotImplementedError
+
+
+class PIDVelocityController(VelocityController):
+    """PI velocity loops (body axes) and a PD attitude/heading loop: the baseline."""
+
+    name = "pid"
+
+    def reset(self) -> None:
+        self._integral = np.zeros(3)
+
+    def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
+        c = self.config
+        sp = checked_setpoint(setpoint_body, c.max_speed_mps)
+        err = sp - state.velocity_body
+        self._integral = np.clip(
+            self._integral + err * self.dt,
+            -c.integral_limit_n / c.ki_linear,
+            c.integral_limit_n / c.ki_linear,
+        )
+        force = c.kp_linear * err + c.ki_linear * self._integral
+        att = attitude_error_body(state.orientation_world, c.heading_world)
+        torque = c.kp_attitude * att - c.kd_attitude * state.angular_velocity_body
+        return np.concatenate([force, torque])
+
+
+class AdaptiveVelocityController(VelocityController):
+    """Model-free adaptive velocity and attitude control (see the module docstring)."""
+
+    name = "adaptive"
+
+    def reset(self) -> None:
+        self._theta = np.zeros((6, 4))  # per axis: inertia, linear, quadratic, bias
+        self._prev_ref = np.zeros(6)
+        self._v_ref = np.zeros(3)
+
+    @property
+    def estimates(self) -> np.ndarray:
+        """Current estimates per axis (6x4): inertia, linear drag, quadratic drag, bias."""
+        return self._theta.copy()
+
+    def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
+        c = self.config
+        sp = checked_setpoint(setpoint_body, c.max_speed_mps)
+        att = attitude_error_body(state.orientation_world, c.heading_world)
+        # A first-order reference model smooths set-point steps, so the inertia term sees a
+        # bounded reference acceleration instead of a one-tick spike.
+        self._v_ref += (sp - self._v_ref) * (1.0 - np.exp(-self.dt / c.reference_tau_s))
+        ref = np.concatenate([self._v_ref, c.lambda_attitude * att])  # reference velocities
+        vel = np.concatenate([state.velocity_body, state.angular_velocity_body])
+        s = ref - vel
+        ref_rate = (ref - self._prev_ref) / self.dt
+        self._prev_ref = ref
+        phi = np.stack([ref_rate, ref, vel * np.abs(vel), np.ones(6)], axis=1)  # 6x4
+        k = np.array([c.k_s_linear] * 3 + [c.k_s_angular] * 3)
+        gamma = np.array([c.gamma_linear] * 3 + [c.gamma_angular] * 3)
+        tau = k * s + np.einsum("ij,ij->i", phi, self._theta)
+        self._theta += self.dt * (gamma * phi * s[:, None] - c.sigma * self._theta)
+        return tau
+
+
+CONTROLLERS = {"adaptive": AdaptiveVelocityController, "pid": PIDVelocityController}
+
+
+def make_controller(name: str, config: ControllerConfig = ControllerConfig()) -> VelocityController:
+    """A controller by name: 'adaptive' (default in the mission) or 'pid'."""
+    try:
+        return CONTROLLERS[name](config)
+    except KeyError:
+        raise ValueError(
+            f"unknown controller {name!r}; choose from {sorted(CONTROLLERS)}"
+        ) from None

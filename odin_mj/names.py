@@ -1,0 +1,49 @@
+"""Every MJCF name the Python code uses, in one place (models/odin.xml, models/pool.xml).
+
+No other module spells an element name: they import it from here.
+"""
+
+from pathlib import Path
+
+#: Repository folder holding the MJCF files (the package is used from a checkout).
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+ODIN_XML = MODELS_DIR / "odin.xml"
+POOL_XML = MODELS_DIR / "pool.xml"
+
+# Bodies.
+VEHICLE_BODY = "odin"
+BUOYANCY_BODY = "odin_buoyancy"
+TARGET_BODY = "target"
+
+# Joints: three world-axis slides carrying added mass and drag, then the attitude ball.
+TRANSLATION_JOINTS = ("surge_world", "sway_world", "heave_world")
+ATTITUDE_JOINT = "attitude"
+
+# Geoms.
+HULL_GEOM = "hull"
+TARGET_GEOM = "target_ball"
+POOL_GEOMS = ("floor", "wall_right", "wall_left", "wall_front", "wall_back")
+FLOOR_GEOM = "floor"
+
+# Sites, actuators and sensors.
+NAV_SITE = "imu"
+N_THRUSTERS = 8
+THRUSTERS = tuple(f"thruster_{i}" for i in range(1, N_THRUSTERS + 1))
+HORIZONTAL_THRUSTERS = THRUSTERS[:4]
+VERTICAL_THRUSTERS = THRUSTERS[4:]
+N_SONARS = 8
+SONARS = tuple(f"sonar_{i}" for i in range(1, N_SONARS + 1))
+SONAR_TRANSDUCERS = tuple(f"{s}_transducer" for s in SONARS)
+SONAR_BEAMS = tuple(f"{s}_beam" for s in SONARS)
+POSITION_SENSOR = "position_world"
+ORIENTATION_SENSOR = "orientation_world"
+VELOCITY_SENSOR = "velocity_body"
+GYRO_SENSOR = "angular_velocity_body"
+
+# Cameras.
+FRONT_CAMERA = "front_camera"
+CHASE_CAMERA = "chase_camera"
+OVERVIEW_CAMERA = "overview_camera"
+
+# Keyframes.
+NEUTRAL_KEY = "neutral"

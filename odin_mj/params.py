@@ -1,0 +1,30 @@
+"""ODIN's documented physical parameters (models/README.md derives each one).
+
+These are the numbers the physics tests hold the MJCF to: the model file carries the physics,
+this module states what it should be, and tests/test_physics.py checks the one against the
+other with closed forms. SI units.
+"""
+
+import math
+
+WATER_DENSITY = 1000.0  #: kg/m^3, fresh-water pool (assumption)
+GRAVITY = 9.81  #: m/s^2
+HULL_RADIUS = 0.3  #: m (assumption from ODIN's published ~0.6 m diameter)
+HULL_VOLUME = 4.0 / 3.0 * math.pi * HULL_RADIUS**3  #: m^3, displaced volume
+MASS = WATER_DENSITY * HULL_VOLUME  #: kg: trimmed neutral, net buoyancy 0
+BUOYANCY = WATER_DENSITY * HULL_VOLUME * GRAVITY  #: N
+ADDED_MASS = 0.5 * WATER_DENSITY * HULL_VOLUME  #: kg, potential flow for a sphere
+BG = 0.05  #: m, centre of buoyancy above centre of gravity (assumption)
+INERTIA_CG = 0.4 * MASS * HULL_RADIUS**2  #: kg m^2 about the CG (uniform sphere, assumption)
+DRAG_LINEAR = 5.0  #: N s/m per axis (assumption: skin friction and appendages)
+DRAG_COEFFICIENT = 0.5  #: sphere Cd (assumption: 0.47 subcritical, rounded up for the pods)
+DRAG_QUADRATIC = 0.5 * WATER_DENSITY * DRAG_COEFFICIENT * math.pi * HULL_RADIUS**2  #: N s^2/m^2
+THRUST_MAX = 8.0  #: N per thruster (assumption, see README step 5)
+THRUST_TAU = 0.1  #: s, first-order thrust lag (assumption)
+MAX_SPEED = 0.2 / 0.6  #: m/s: the paper, 0.2 m/s is 60 % of ODIN's maximum velocity
+
+
+def terminal_speed(force: float) -> float:
+    """Steady speed (m/s) under a constant force (N) against a*v + b*v^2 drag."""
+    a, b = DRAG_LINEAR, DRAG_QUADRATIC
+    return (-a + math.sqrt(a * a + 4.0 * b * abs(force))) / (2.0 * b) * math.copysign(1, force)

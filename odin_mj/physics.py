@@ -1,0 +1,233 @@
+"""The physics layer: ODIN in its pool as a dm_control `Physics` with named accessors.
+
+Frames: *world* is MuJoCo's z-up frame of models/pool.xml (water surface z = 0). *Body* is the
+frame of body `odin`: origin at the hull centre, x forward along the camera, y left, z up.
+SI units throughout. Element ids are resolved once from the names in `odin_mj.names`; the
+accessors then read MuJoCo's arrays directly (named indexing costs microseconds a call).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+
+from odin_mj import names
+
+#: Sonar range limit (m): returns beyond it, and rays that hit nothing (MuJoCo's -1), read as
+#: "no return", np.inf. Table I codifies obstacles within 4 m; 5 m leaves margin (assumption,
+#: models/README.md step 6).
+SONAR_RANGE_M = 5.0
+
+
+class PhysicsError(RuntimeError):
+    """The simulation reached a non-finite state."""
+
+
+def check_model_path(path: str | os.PathLike) -> Path:
+    """Return `path` as a Path, or raise FileNotFoundError naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"MJCF model not found: {path}")
+    return path
+
+
+class OdinPhysics(dm_mujoco.Physics):
+    """ODIN's physics, with accessors whose names carry their frame."""
+
+    @classmethod
+    def from_pool(cls, path: str | os.PathLike = names.POOL_XML) -> OdinPhysics:
+        """Load the pool scene (default models/pool.xml) at the `neutral` keyframe."""
+        physics = cls.from_xml_path(str(check_model_path(path)))
+        physics.reset_to_neutral()
+        return physics
+
+    # dm_control calls this on construction and whenever the model is reloaded.
+    def _reload_from_data(self, data) -> None:  # noqa: ANN001 (dm_control's signature)
+        super()._reload_from_data(data)
+        self._resolve_ids()
+
+    def _resolve_ids(self) -> None:
+        m = self.model.ptr
+        obj = mujoco.mjtObj
+
+        def sensor_slice(name: str) -> slice:
+            i = mujoco.mj_name2id(m, obj.mjOBJ_SENSOR, name)
+            if i < 0:
+                raise KeyError(f"sensor {name!r} missing from the model")
+            adr = m.sensor_adr[i]
+            return slice(adr, adr + m.sensor_dim[i])
+
+        self._vehicle_body = mujoco.mj_name2id(m, obj.mjOBJ_BODY, names.VEHICLE_BODY)
+        self._hull_geom = mujoco.mj_name2id(m, obj.mjOBJ_GEOM, names.HULL_GEOM)
+        self._pos = sensor_slice(names.POSITION_SENSOR)
+        self._quat = sensor_slice(names.ORIENTATION_SENSOR)
+        self._vel = sensor_slice(names.VELOCITY_SENSOR)
+        self._gyro = sensor_slice(names.GYRO_SENSOR)
+        sonar = [sensor_slice(s) for s in names.SONARS]
+        self._sonar_rows = np.array([[*range(s.start, s.stop)] for s in sonar])
+        self._actuators = np.array(
+            [mujoco.mj_name2id(m, obj.mjOBJ_ACTUATOR, t) for t in names.THRUSTERS]
+        )
+        self._nominal_gain = m.actuator_gainprm[self._actuators, 0].copy()
+        target = mujoco.mj_name2id(m, obj.mjOBJ_BODY, names.TARGET_BODY)
+        self._target_mocap = int(m.body_mocapid[target]) if target >= 0 else -1
+        pool = [mujoco.mj_name2id(m, obj.mjOBJ_GEOM, g) for g in names.POOL_GEOMS]
+        self._pool_geoms = np.array([g for g in pool if g >= 0])
+        self._transducer_sites = np.array(
+            [mujoco.mj_name2id(m, obj.mjOBJ_SITE, s) for s in names.SONAR_TRANSDUCERS]
+        )
+
+    # ------------------------------------------------------------------ stepping
+    def reset_to_neutral(self) -> None:
+        """Reset to keyframe `neutral`: at rest at mid depth, heading world +y, thrusters off."""
+        key = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_KEY, names.NEUTRAL_KEY)
+        with self.reset_context():
+            mujoco.mj_resetDataKeyframe(self.model.ptr, self.data.ptr, key)
+
+    def step_physics(self, nstep: int = 1) -> None:
+        """Advance `nstep` MuJoCo steps with the current controls (our fast stepping path).
+
+        One `mj_step` call with `nstep` and one finiteness check: the overhead over a bare
+        `mujoco.mj_step` loop is what `odin-mj bench` reports as physics_overhead_ratio.
+        """
+        mujoco.mj_step(self.model.ptr, self.data.ptr, nstep)
+        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+            raise PhysicsError(f"non-finite state at t = {self.data.time:.3f} s")
+
+    # ------------------------------------------------------------------ vehicle state
+    def position_world(self) -> np.ndarray:
+        """Hull centre in the world frame (m)."""
+        return self.data.sensordata[self._pos].copy()
+
+    def orientation_world(self) -> np.ndarray:
+        """Body-to-world rotation as a unit quaternion (w, x, y, z)."""
+        return self.data.sensordata[self._quat].copy()
+
+    def rotation_world(self) -> np.ndarray:
+        """Body-to-world rotation matrix (3x3): columns are the body axes in world."""
+        return self.data.xmat[self._vehicle_body].reshape(3, 3).copy()
+
+    def euler_world(self) -> np.ndarray:
+        """Roll, pitch, yaw (rad) of the body in the world frame, z-y-x convention."""
+        return quat_to_euler(self.orientation_world())
+
+    def velocity_body(self) -> np.ndarray:
+        """Linear velocity of the hull centre in the body frame (u, v, w; m/s)."""
+        return self.data.sensordata[self._vel].copy()
+
+    def velocity_world(self) -> np.ndarray:
+        """Linear velocity of the hull centre in the world frame (m/s)."""
+        return self.rotation_world() @ self.velocity_body()
+
+    def angular_velocity_body(self) -> np.ndarray:
+        """Angular velocity in the body frame (p, q, r; rad/s)."""
+        return self.data.sensordata[self._gyro].copy()
+
+    def depth(self) -> float:
+        """Depth of the hull centre below the water surface z = 0 (m, positive down)."""
+        return float(-self.data.sensordata[self._pos][2])
+
+    # ------------------------------------------------------------------ sonar
+    def sonar_ranges(self) -> np.ndarray:
+        """Range (m) from each transducer to the first echo in its beam; np.inf if none.
+
+        A beam's range is the shortest of its rays (the first echo). Rays that miss (MuJoCo's
+        -1) and echoes beyond `SONAR_RANGE_M` are "no return" (np.inf).
+        """
+        rays = self.data.sensordata[self._sonar_rows]
+        rays = np.where((rays < 0) | (rays > SONAR_RANGE_M), np.inf, rays)
+        return rays.min(axis=1)
+
+    def sonar_geometry_body(self) -> tuple[np.ndarray, np.ndarray]:
+        """Transducer positions (8x3, m) and unit beam axes (8x3) in the body frame.
+
+        Read from the compiled model (the transducer sites are children of body `odin`).
+        """
+        m = self.model.ptr
+        sites = self._transducer_sites
+        origins = m.site_pos[sites].copy()
+        axes = np.empty((len(sites), 3))
+        for k, s in enumerate(sites):
+            mat = np.empty(9)
+            mujoco.mju_quat2Mat(mat, m.site_quat[s])
+            axes[k] = mat.reshape(3, 3)[:, 2]
+        return origins, axes
+
+    # ------------------------------------------------------------------ thrusters
+    def set_thrust(self, thrust: np.ndarray) -> None:
+        """Command the eight thrusters (N, along each thruster site's +z).
+
+        MuJoCo clamps each command to its ctrlrange (the saturation, +-8 N).
+        """
+        thrust = np.asarray(thrust, dtype=float)
+        if thrust.shape != (names.N_THRUSTERS,) or not np.isfinite(thrust).all():
+            raise ValueError(f"thrust must be 8 finite values in newtons, got {thrust!r}")
+        self.data.ctrl[self._actuators] = thrust
+
+    def thruster_forces(self) -> np.ndarray:
+        """Thrust each thruster delivers now (N), after its first-order lag and any failure."""
+        return self.data.actuator_force[self._actuators].copy()
+
+    def set_thruster_failed(self, index: int, failed: bool = True) -> None:
+        """Fail (or restore) thruster `index` (0-based): a failed thruster delivers no thrust."""
+        if not 0 <= index < names.N_THRUSTERS:
+            raise ValueError(f"thruster index must be in [0, 7], got {index}")
+        a = self._actuators[index]
+        self.model.ptr.actuator_gainprm[a, 0] = 0.0 if failed else self._nominal_gain[index]
+
+    # ------------------------------------------------------------------ target
+    def target_position_world(self) -> np.ndarray:
+        """Centre of the target in the world frame (m)."""
+        return self.data.mocap_pos[self._target_mocap].copy()
+
+    def set_target_position_world(self, position: np.ndarray) -> None:
+        """Place the (kinematic, mocap) target at `position` in the world frame (m)."""
+        self.data.mocap_pos[self._target_mocap] = position
+
+    def target_position_body(self) -> np.ndarray:
+        """Target centre relative to the hull centre, in the body frame (m): ground truth."""
+        rel = self.target_position_world() - self.position_world()
+        return self.rotation_world().T @ rel
+
+    # ------------------------------------------------------------------ contacts
+    def pool_contacts(self) -> int:
+        """Number of active contacts between the hull and the pool's walls or floor."""
+        d = self.data.ptr
+        if d.ncon == 0:
+            return 0
+        g1 = d.contact.geom1[: d.ncon]
+        g2 = d.contact.geom2[: d.ncon]
+        hull = self._hull_geom
+        pool = self._pool_geoms
+        return int(np.sum(((g1 == hull) & np.isin(g2, pool)) | ((g2 == hull) & np.isin(g1, pool))))
+
+    def hull_clearance_m(self) -> float:
+        """Shortest distance from the hull surface to the walls or floor (m), from geometry."""
+        p = self.position_world()
+        radius = float(self.model.ptr.geom_size[self._hull_geom, 0])
+        # The pool interior is an axis-aligned box; its inner faces come from the model.
+        m = self.model.ptr
+        dists = []
+        for g in self._pool_geoms:
+            centre = self.data.ptr.geom_xpos[g]
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+                dists.append(p[2] - centre[2])
+                continue
+            half = m.geom_size[g]
+            axis = int(np.argmin(half))  # the wall's thin axis
+            face = centre[axis] - np.sign(centre[axis]) * half[axis]
+            dists.append(abs(face - p[axis]))
+        return float(min(dists) - radius)
+
+
+def quat_to_euler(quat: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad, z-y-x) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = quat
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])

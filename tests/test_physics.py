@@ -1,0 +1,285 @@
+"""Physics of models/pool.xml against closed forms, in plain MuJoCo (no force from Python).
+
+Each test names the law it checks. Margins are printed (pytest -s) for the record.
+"""
+
+import mujoco
+import numpy as np
+import pytest
+
+from odin_mj import names, params
+from odin_mj.allocation import ThrustAllocator, thrust_matrix
+from odin_mj.physics import OdinPhysics, quat_to_euler
+
+
+@pytest.fixture
+def model_data():
+    model = mujoco.MjModel.from_xml_path(str(names.POOL_XML))
+    data = mujoco.MjData(model)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, names.NEUTRAL_KEY)
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _body(model, name):
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+
+def _quat(roll=0.0, pitch=0.0, yaw=np.pi / 2):
+    q = np.empty(4)
+    mujoco.mju_euler2Quat(q, np.array([roll, pitch, yaw]), "xyz")
+    return q
+
+
+def test_neutral_buoyancy_holds_position_and_attitude_for_60_s(model_data):
+    model, data = model_data
+    p0, q0 = data.qpos[:3].copy(), data.qpos[3:7].copy()
+    for _ in range(int(60 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    drift = np.linalg.norm(data.qpos[:3] - p0)
+    dq = np.empty(3)
+    mujoco.mju_subQuat(dq, data.qpos[3:7], q0)
+    print(f"neutral: drift {drift:.2e} m, attitude change {np.degrees(np.linalg.norm(dq)):.2e} deg")
+    assert drift < 0.02
+    assert np.degrees(np.linalg.norm(dq)) < 0.5
+
+
+def test_hydrostatics_are_neutral_and_cb_is_bg_above_cg(model_data):
+    model, data = model_data
+    odin = _body(model, names.VEHICLE_BODY)
+    np.testing.assert_allclose(model.body_subtreemass[odin], params.MASS, rtol=1e-4)
+    com = data.subtree_com[odin]
+    centre = data.xpos[odin]
+    np.testing.assert_allclose(centre[2] - com[2], params.BG, rtol=1e-3)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_added_mass_acceleration_is_force_over_m_plus_half_rho_v(model_data, axis):
+    """a = F / (m + m_A), m_A = 1/2 rho V, for a force through the centre of total inertia."""
+    model, data = model_data
+    odin = _body(model, names.VEHICLE_BODY)
+    force = np.zeros(3)
+    force[axis] = 20.0
+    # Gravity acts on the dry mass (centre of gravity) and the added mass sits at the hull
+    # centre, so a force with no rotational effect goes through their weighted centre.
+    m_total = params.MASS + params.ADDED_MASS
+    centre = data.xpos[odin]
+    com = data.subtree_com[odin]
+    point = (params.MASS * com + params.ADDED_MASS * centre) / m_total
+    data.xfrc_applied[odin, :3] = force
+    data.xfrc_applied[odin, 3:] = np.cross(point - data.xipos[odin], force)
+    mujoco.mj_forward(model, data)
+    measured = data.qacc[axis]
+    expected = 20.0 / m_total
+    print(f"added mass axis {axis}: {measured:.6f} vs {expected:.6f} m/s^2")
+    np.testing.assert_allclose(measured, expected, rtol=0.02)
+    np.testing.assert_allclose(data.qacc[3:6], 0.0, atol=1e-6)
+
+
+def test_sphere_has_no_added_rotational_inertia(model_data):
+    """Yaw torque about the vertical axis through the CG: alpha = tau / I_zz (dry inertia)."""
+    model, data = model_data
+    odin = _body(model, names.VEHICLE_BODY)
+    data.xfrc_applied[odin, 3:] = [0.0, 0.0, 2.0]
+    mujoco.mj_forward(model, data)
+    np.testing.assert_allclose(data.qacc[5], 2.0 / params.INERTIA_CG, rtol=0.02)
+
+
+def test_terminal_velocity_matches_linear_plus_quadratic_drag():
+    physics = OdinPhysics.from_pool()
+    allocator = ThrustAllocator(physics.model.ptr)
+    force = 10.0
+    physics.set_thrust(allocator.allocate(np.array([force, 0, 0, 0, 0, 0])))
+    # 30 s is ~9 time constants M / (a + 2 b v) and stays clear of the front wall.
+    physics.step_physics(int(30 / physics.model.opt.timestep))
+    measured = physics.velocity_body()[0]
+    expected = params.terminal_speed(force)
+    print(f"terminal speed: {measured:.4f} vs {expected:.4f} m/s")
+    np.testing.assert_allclose(measured, expected, rtol=0.03)
+
+
+@pytest.mark.parametrize("tilt", ["roll", "pitch"])
+def test_righting_moment_is_b_bg_sin_theta_and_decays(model_data, tilt):
+    model, data = model_data
+    theta = np.radians(20.0)
+    data.qpos[3:7] = _quat(roll=theta) if tilt == "roll" else _quat(pitch=theta)
+    data.qvel[:] = 0
+    mujoco.mj_forward(model, data)
+    # Generalised force on the ball joint from gravity and buoyancy (qfrc_passive holds
+    # gravcomp; qfrc_bias at rest holds gravity).
+    moment = (data.qfrc_passive - data.qfrc_bias)[3:6]
+    expected = params.BUOYANCY * params.BG * np.sin(theta)
+    print(f"righting ({tilt}): {np.linalg.norm(moment):.3f} vs {expected:.3f} N m")
+    np.testing.assert_allclose(np.linalg.norm(moment), expected, rtol=0.02)
+    # Released, the motion decays toward upright.
+    angles = []
+    for _ in range(int(30 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+        rpy = quat_to_euler(data.qpos[3:7])
+        angles.append(abs(rpy[0]) + abs(rpy[1]))
+    late = max(angles[-int(5 / model.opt.timestep) :])
+    assert late < 0.2 * theta
+
+
+def test_each_thruster_gives_the_wrench_of_its_site_frame(model_data):
+    model, data = model_data
+    odin = _body(model, names.VEHICLE_BODY)
+    rot = data.xmat[odin].reshape(3, 3)
+    for i, name in enumerate(names.THRUSTERS):
+        site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+        data.act[:] = 0
+        data.act[i] = 5.0  # thrust state (N), past the lag
+        mujoco.mj_forward(model, data)
+        axis_world = data.site_xmat[site].reshape(3, 3)[:, 2]
+        force_world = 5.0 * axis_world
+        torque_world = np.cross(data.site_xpos[site] - data.xpos[odin], force_world)
+        np.testing.assert_allclose(data.qfrc_actuator[:3], force_world, atol=1e-9)
+        np.testing.assert_allclose(data.qfrc_actuator[3:6], rot.T @ torque_world, atol=1e-9)
+
+
+def test_allocation_then_apply_reproduces_the_wrench(model_data):
+    model, data = model_data
+    odin = _body(model, names.VEHICLE_BODY)
+    rot = data.xmat[odin].reshape(3, 3)
+    allocator = ThrustAllocator(model)
+    rng = np.random.default_rng(0)
+    for failed in (None, 0):
+        if failed is not None:
+            allocator.set_failed(failed)
+        for _ in range(20):
+            wrench = rng.uniform(-1, 1, 6) * [6, 6, 10, 1.5, 1.5, 2]
+            u = allocator.allocate(wrench)
+            assert allocator.last_scale == 1.0
+            if failed is not None:
+                assert u[failed] == 0.0
+            data.act[:] = u
+            mujoco.mj_forward(model, data)
+            applied = np.concatenate([rot.T @ data.qfrc_actuator[:3], data.qfrc_actuator[3:6]])
+            np.testing.assert_allclose(applied, wrench, rtol=0.01, atol=1e-6)
+
+
+def test_allocation_scales_the_whole_command_at_saturation(model_data):
+    model, _ = model_data
+    allocator = ThrustAllocator(model)
+    wrench = np.array([60.0, 10.0, 0, 0, 0, 3.0])
+    u = allocator.allocate(wrench)
+    assert np.max(np.abs(u)) == pytest.approx(params.THRUST_MAX)
+    delivered = thrust_matrix(model) @ u
+    # Same direction as requested: delivered = scale * wrench.
+    np.testing.assert_allclose(delivered, allocator.last_scale * wrench, atol=1e-9)
+
+
+def _place(physics, position, yaw=np.pi / 2):
+    physics.data.qpos[:3] = position
+    physics.data.qpos[3:7] = _quat(yaw=yaw)
+    physics.set_target_position_world(np.array([0.0, -9.0, -0.5]))  # out of the way
+    physics.forward()
+
+
+def test_sonar_reads_geometric_distance_to_wall_and_floor():
+    physics = OdinPhysics.from_pool()
+    origins, axes = physics.sonar_geometry_body()
+    # Facing the front wall (y = 10) from y = 8: sonar_1 looks along body x = world +y.
+    _place(physics, [0.0, 8.0, -4.0])
+    expected_front = 10.0 - (8.0 + origins[0][0])
+    # Right wall (x = +8) seen by sonar_4 (body -y = world +x), from x = 6.
+    _place(physics, [6.0, 0.0, -4.0])
+    ranges_right = physics.sonar_ranges()
+    _place(physics, [0.0, 8.0, -4.0])
+    ranges_front = physics.sonar_ranges()
+    _place(physics, [0.0, 0.0, -6.5])
+    ranges_floor = physics.sonar_ranges()
+    print(
+        "sonar errors (m):",
+        ranges_front[0] - expected_front,
+        ranges_right[3] - 1.7,
+        ranges_floor[5] - 1.2,
+    )
+    np.testing.assert_allclose(ranges_front[0], expected_front, atol=0.02)
+    np.testing.assert_allclose(ranges_right[3], 8.0 - 6.0 - 0.3, atol=0.02)
+    np.testing.assert_allclose(ranges_floor[5], 8.0 - 6.5 - 0.3, atol=0.02)
+
+
+def test_no_sonar_ever_sees_its_own_hull():
+    physics = OdinPhysics.from_pool()
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        physics.data.qpos[:3] = [0.0, 0.0, -4.0]
+        physics.data.qpos[3:7] = _quat(*rng.uniform(-np.pi, np.pi, 3))
+        physics.set_target_position_world(np.array([0.0, -9.0, -0.5]))
+        physics.forward()
+        rays = physics.data.sensordata[physics._sonar_rows]
+        hit = rays[rays >= 0]
+        # The nearest pool surface is >= 3.7 m from any transducer at the pool centre.
+        assert hit.size == 0 or hit.min() > 3.6
+
+
+def test_reported_velocities_match_finite_differences():
+    physics = OdinPhysics.from_pool()
+    rng = np.random.default_rng(2)
+    dt = physics.model.opt.timestep
+    for _ in range(200):
+        physics.set_thrust(rng.uniform(-8, 8, 8))
+        p0 = physics.position_world()
+        physics.step_physics(1)
+        p1 = physics.position_world()
+        fd = (p1 - p0) / dt
+        # MuJoCo's implicit Euler: the position update uses the new velocity.
+        np.testing.assert_allclose(physics.velocity_world(), fd, atol=1e-9)
+
+
+def _random_run(seed, seconds=60.0):
+    physics = OdinPhysics.from_pool()
+    rng = np.random.default_rng(seed)
+    traj = []
+    for _ in range(int(seconds * 20)):
+        physics.set_thrust(rng.uniform(-8, 8, 8))
+        physics.step_physics(10)
+        traj.append(physics.data.qpos.copy())
+    return physics, np.array(traj)
+
+
+def test_same_seed_same_trajectory_and_random_thrust_is_warning_free():
+    physics, a = _random_run(3)
+    _, b = _random_run(3)
+    np.testing.assert_array_equal(a, b)
+    assert np.isfinite(a).all()
+    warnings = [w.number for w in physics.data.warning]
+    assert sum(warnings) == 0, warnings
+
+
+@pytest.mark.parametrize("path", [names.ODIN_XML, names.POOL_XML])
+def test_model_compiles_alone_and_every_element_is_named(path):
+    model = mujoco.MjModel.from_xml_path(str(path))
+    kinds = {
+        mujoco.mjtObj.mjOBJ_BODY: model.nbody,
+        mujoco.mjtObj.mjOBJ_JOINT: model.njnt,
+        mujoco.mjtObj.mjOBJ_GEOM: model.ngeom,
+        mujoco.mjtObj.mjOBJ_SITE: model.nsite,
+        mujoco.mjtObj.mjOBJ_CAMERA: model.ncam,
+        mujoco.mjtObj.mjOBJ_LIGHT: model.nlight,
+        mujoco.mjtObj.mjOBJ_MATERIAL: model.nmat,
+        mujoco.mjtObj.mjOBJ_TEXTURE: model.ntex,
+        mujoco.mjtObj.mjOBJ_ACTUATOR: model.nu,
+        mujoco.mjtObj.mjOBJ_SENSOR: model.nsensor,
+        mujoco.mjtObj.mjOBJ_KEY: model.nkey,
+    }
+    for kind, count in kinds.items():
+        start = 1 if kind == mujoco.mjtObj.mjOBJ_BODY else 0  # the world body
+        for i in range(start, count):
+            assert mujoco.mj_id2name(model, kind, i), f"unnamed {kind.name} #{i} in {path.name}"
+
+
+def test_model_matches_documented_parameters():
+    model = mujoco.MjModel.from_xml_path(str(names.POOL_XML))
+    for j in names.TRANSLATION_JOINTS:
+        dof = model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
+        np.testing.assert_allclose(model.dof_armature[dof], params.ADDED_MASS, rtol=1e-5)
+        np.testing.assert_allclose(model.dof_damping[dof], params.DRAG_LINEAR, rtol=1e-5)
+        np.testing.assert_allclose(model.dof_dampingpoly[dof, 0], params.DRAG_QUADRATIC, rtol=1e-5)
+    ball = model.jnt_dofadr[
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, names.ATTITUDE_JOINT)
+    ]
+    np.testing.assert_allclose(model.dof_armature[ball : ball + 3], 0.0)
+    np.testing.assert_allclose(thrust_matrix(model)[:, :4][[0, 1]].sum(), 0.0, atol=1e-9)

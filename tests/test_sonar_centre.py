@@ -1,0 +1,152 @@
+"""Table I sonar codification on hand-computed scenes (no MuJoCo).
+
+Layout used here (body frame: x forward, y left, z up): front +x, back -x, left +y, right -y,
+up +z, down -z, front-left and front-right at +-45 deg in the horizontal plane; each transducer
+sits on the 0.3 m hull along its own beam. A wall at body x = a hit by a 45-degree beam is at
+range a * sqrt(2) - 0.3 and at the point (a, +-a, 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from odin_mj.sonar import SONAR_MAX_RANGE_M, ObstacleState, SonarNoise, obstacle_state
+
+C = math.sqrt(0.5)
+DIRECTIONS = np.array(
+    [
+        [1.0, 0.0, 0.0],  # 0 front
+        [-1.0, 0.0, 0.0],  # 1 back
+        [0.0, 1.0, 0.0],  # 2 left
+        [0.0, -1.0, 0.0],  # 3 right
+        [0.0, 0.0, 1.0],  # 4 up
+        [0.0, 0.0, -1.0],  # 5 down
+        [C, C, 0.0],  # 6 front-left
+        [C, -C, 0.0],  # 7 front-right
+    ]
+)
+ORIGINS = 0.3 * DIRECTIONS
+INF = np.inf
+DIAG_TO_WALL_AT_2_3 = 2.3 * math.sqrt(2.0) - 0.3  # 2.9527 m
+
+
+def _scan(**beams: float) -> np.ndarray:
+    names = ["front", "back", "left", "right", "up", "down", "front_left", "front_right"]
+    ranges = np.full(8, INF)
+    for name, value in beams.items():
+        ranges[names.index(name)] = value
+    return ranges
+
+
+def _state(ranges: np.ndarray, **kwargs: object) -> ObstacleState:
+    return obstacle_state(ranges, ORIGINS, DIRECTIONS, **kwargs)
+
+
+def test_wall_in_front() -> None:
+    # Wall plane x = 2.3: front hits (2.3, 0, 0); the diagonals hit (2.3, +-2.3, 0).
+    ranges = _scan(front=2.0, front_left=DIAG_TO_WALL_AT_2_3, front_right=DIAG_TO_WALL_AT_2_3)
+    s = _state(ranges)
+    # x: mean of the three forward-looking points = 2.3. y: sides +2.3 and -2.3 tie, the
+    # positive side is kept. z: nothing along it -> +4.
+    np.testing.assert_allclose(s.centre, [2.3, 2.3, 4.0])
+    np.testing.assert_allclose(s.axis_distance, [2.3, 2.3, 4.0])
+    assert s.nearest_m == pytest.approx(2.3)
+    assert s.activation == pytest.approx((4.0 - 2.3) / 3.0)  # 0.5667
+    assert s.n_returns == 3
+
+
+def test_wall_in_front_plain_per_axis_mean_cancels_on_y() -> None:
+    ranges = _scan(front=2.0, front_left=DIAG_TO_WALL_AT_2_3, front_right=DIAG_TO_WALL_AT_2_3)
+    s = _state(ranges, per_side=False)
+    np.testing.assert_allclose(s.centre, [2.3, 0.0, 4.0], atol=1e-12)
+
+
+def test_corner_front_and_right() -> None:
+    # Walls x = 2.3 and y = -1.8. front -> (2.3, 0, 0); right (range 1.5) -> (0, -1.8, 0);
+    # front-right reaches y = -1.8 first (range 1.8 sqrt 2 - 0.3 = 2.2456) -> (1.8, -1.8, 0);
+    # front-left -> (2.3, 2.3, 0).
+    ranges = _scan(
+        front=2.0, right=1.5, front_right=1.8 * math.sqrt(2.0) - 0.3, front_left=DIAG_TO_WALL_AT_2_3
+    )
+    s = _state(ranges)
+    # x: (2.3 + 1.8 + 2.3) / 3; y: +side 2.3, -side mean(-1.8, -1.8) = -1.8 is nearer.
+    np.testing.assert_allclose(s.centre, [6.4 / 3.0, -1.8, 4.0])
+    assert s.nearest_m == pytest.approx(1.8)
+    assert s.activation == pytest.approx((4.0 - 1.8) / 3.0)  # 0.7333
+    assert s.n_returns == 4
+
+
+def test_floor_below() -> None:
+    s = _state(_scan(down=2.2))  # floor at z = -2.5
+    np.testing.assert_allclose(s.centre, [4.0, 4.0, -2.5])
+    assert s.nearest_m == pytest.approx(2.5)
+    assert s.activation == pytest.approx(0.5)
+
+
+def test_very_close_obstacle_saturates_activation() -> None:
+    s = _state(_scan(down=0.5))  # floor at z = -0.8: (4 - 0.8) / 3 > 1
+    assert s.activation == 1.0
+    np.testing.assert_allclose(s.centre, [4.0, 4.0, -0.8])
+
+
+def test_no_returns_gives_zero_activation_and_far_centre() -> None:
+    s = _state(_scan())
+    np.testing.assert_array_equal(s.centre, [4.0, 4.0, 4.0])
+    assert s.activation == 0.0 and s.nearest_m == INF and s.n_returns == 0
+
+
+def test_returns_beyond_max_range_are_ignored() -> None:
+    s = _state(_scan(front=4.5, left=3.9))  # left point at y = 4.2, clipped to 4
+    assert s.n_returns == 1
+    np.testing.assert_allclose(s.centre, [4.0, 4.0, 4.0])
+    assert s.nearest_m == pytest.approx(4.2) and s.activation == 0.0
+    assert SONAR_MAX_RANGE_M == 4.0
+
+
+def test_state_is_immutable() -> None:
+    s = _state(_scan(front=1.0))
+    with pytest.raises(ValueError):
+        s.centre[0] = 0.0
+
+
+@pytest.mark.parametrize(
+    ("ranges", "origins", "directions"),
+    [
+        (np.full(7, INF), ORIGINS, DIRECTIONS),
+        (np.full(8, INF), ORIGINS[:, :2], DIRECTIONS),
+        (_scan(front=-1.0), ORIGINS, DIRECTIONS),
+        (_scan(front=np.nan), ORIGINS, DIRECTIONS),
+        (_scan(), ORIGINS, 2.0 * DIRECTIONS),
+    ],
+)
+def test_bad_inputs_raise(ranges: np.ndarray, origins: np.ndarray, directions: np.ndarray) -> None:
+    with pytest.raises(ValueError):
+        obstacle_state(ranges, origins, directions)
+
+
+def test_noise_is_deterministic_under_a_seed() -> None:
+    ranges = _scan(front=2.0, right=1.5, down=3.0)
+    a = SonarNoise(0.05, 0.2, np.random.default_rng(11))
+    b = SonarNoise(0.05, 0.2, np.random.default_rng(11))
+    runs_a = [a.apply(ranges) for _ in range(20)]
+    runs_b = [b.apply(ranges) for _ in range(20)]
+    np.testing.assert_array_equal(np.array(runs_a), np.array(runs_b))
+    other = SonarNoise(0.05, 0.2, np.random.default_rng(12)).apply(ranges)
+    assert not np.array_equal(other, runs_a[0])
+    stacked = np.array(runs_a)
+    assert np.all(np.isinf(stacked[:, 1]))  # no return stays no return
+    assert np.any(np.isinf(stacked[:, 0]))  # some dropouts at p = 0.2 over 20 scans
+    finite = stacked[np.isfinite(stacked[:, 0]), 0]
+    assert np.all(np.abs(finite - 2.0) < 0.3)
+
+
+def test_noise_off_is_identity_and_full_dropout_is_blind() -> None:
+    ranges = _scan(front=2.0)
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(SonarNoise(0.0, 0.0, rng).apply(ranges), ranges)
+    assert np.all(np.isinf(SonarNoise(0.0, 1.0, rng).apply(ranges)))
+    with pytest.raises(ValueError):
+        SonarNoise(-0.1, 0.0, rng)
