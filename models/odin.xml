@@ -151,20 +151,20 @@
   </actuator>
 
   <sensor>
-    <!-- The sonars ping at 5 Hz (interval 0.2 s, assumption): 72 rays every 5 ms step would
-         cost ~8x the rest of the step, and the behaviors sample at 1 Hz. -->
+    <!-- The 72 sonar rays cost ~8x the rest of a step in the pool: odin_mj's stepping path
+         evaluates sensors when they are read (once per behavior period), not every step. -->
     <framepos name="position_world" objtype="site" objname="imu"/>
     <framequat name="orientation_world" objtype="site" objname="imu"/>
     <velocimeter name="velocity_body" site="imu"/>
     <gyro name="angular_velocity_body" site="imu"/>
-    <rangefinder name="sonar_1" camera="sonar_1_beam" interval="0.2"/>
-    <rangefinder name="sonar_2" camera="sonar_2_beam" interval="0.2"/>
-    <rangefinder name="sonar_3" camera="sonar_3_beam" interval="0.2"/>
-    <rangefinder name="sonar_4" camera="sonar_4_beam" interval="0.2"/>
-    <rangefinder name="sonar_5" camera="sonar_5_beam" interval="0.2"/>
-    <rangefinder name="sonar_6" camera="sonar_6_beam" interval="0.2"/>
-    <rangefinder name="sonar_7" camera="sonar_7_beam" interval="0.2"/>
-    <rangefinder name="sonar_8" camera="sonar_8_beam" interval="0.2"/>
+    <rangefinder name="sonar_1" camera="sonar_1_beam"/>
+    <rangefinder name="sonar_2" camera="sonar_2_beam"/>
+    <rangefinder name="sonar_3" camera="sonar_3_beam"/>
+    <rangefinder name="sonar_4" camera="sonar_4_beam"/>
+    <rangefinder name="sonar_5" camera="sonar_5_beam"/>
+    <rangefinder name="sonar_6" camera="sonar_6_beam"/>
+    <rangefinder name="sonar_7" camera="sonar_7_beam"/>
+    <rangefinder name="sonar_8" camera="sonar_8_beam"/>
   </sensor>
 
   <keyframe>

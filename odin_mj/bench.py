@@ -28,7 +28,11 @@ def _best_of(fn: Callable[[], None], repeats: int = 5) -> float:
 
 def bench_physics(n_steps: int = 20000) -> dict:
     """Our stepping path (Vehicle's: mj_step with nstep + finiteness check) against a bare
-    `mujoco.mj_step` loop on the same model, from the same state."""
+    `mujoco.mj_step` loop on the same model, from the same state.
+
+    Our path evaluates sensors when they are read (once per behavior period), not every step,
+    so the ratio is taken against a bare loop that does the same work (sensors disabled);
+    the bare loop with every sensor on every step is reported beside it."""
     physics = OdinPhysics.from_pool()
     model, data = physics.model.ptr, physics.data.ptr
     bare_data = mujoco.MjData(model)
@@ -45,11 +49,18 @@ def bench_physics(n_steps: int = 20000) -> dict:
         for _ in range(n_steps // substeps):
             physics.step_physics(substeps)
 
-    t_bare, t_ours = _best_of(bare), _best_of(ours)
+    t_full = _best_of(bare)
+    flags = model.opt.disableflags
+    model.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    t_bare = _best_of(bare)
+    model.opt.disableflags = flags
+    t_ours = _best_of(ours)
     return {
         "bare_mj_step_us": 1e6 * t_bare / n_steps,
+        "bare_mj_step_all_sensors_us": 1e6 * t_full / n_steps,
         "our_step_us": 1e6 * t_ours / n_steps,
         "physics_overhead_ratio": t_ours / t_bare,
+        "speedup_vs_sensors_every_step": t_full / t_ours,
     }
 
 
@@ -114,3 +125,42 @@ _QUICK = {
     "bench_controller": {"n_calls": 100},
     "bench_camera": {"n_frames": 10},
 }
+
+
+def bench_perception(n: int = 100) -> dict:
+    """One behavior period's perception: camera render + detection, and the sonar reduction."""
+    from odin_mj.sensing import Perception
+
+    physics = OdinPhysics.from_pool()
+    perception = Perception(physics)
+    frame = perception.render()
+
+    def detect() -> None:
+        for _ in range(n):
+            perception.detector.detect(frame)
+
+    def sense() -> None:
+        for _ in range(n):
+            physics._sensor_stale = True  # force the sonar rays to be cast each time
+            perception.sense()
+
+    t_detect = _best_of(detect, 3) / n
+    t_sense = _best_of(sense, 3) / n
+    perception.close()
+    return {"detector_ms_per_frame": 1e3 * t_detect, "perception_ms_per_period": 1e3 * t_sense}
+
+
+def bench_closed_loop(seconds: int = 30) -> dict:
+    """The mission's closed loop per simulated second against bare physics for the same time."""
+    from odin_mj.run_mission import run_mission
+
+    metrics = run_mission(float(seconds), out=None, video=False, progress=False)
+    physics = bench_physics(n_steps=2000)
+    bare_per_s = physics["bare_mj_step_us"] * 1e-6 * 200
+    loop_per_s = metrics["wall_time_s"] / seconds
+    return {"closed_loop_ms_per_sim_s": 1e3 * loop_per_s,
+            "closed_loop_cost_ratio": loop_per_s / bare_per_s}
+
+
+BENCHES += [bench_perception, bench_closed_loop]
+_QUICK.update(bench_perception={"n": 5}, bench_closed_loop={"seconds": 3})

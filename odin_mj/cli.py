@@ -37,10 +37,68 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=["adaptive", "pid"], default="adaptive")
     p.add_argument("--no-video", action="store_true")
 
+    p = sub.add_parser("train", help="train a behavior in the simulator (trials in parallel)")
+    p.add_argument("behavior", choices=["target-following", "obstacle-avoidance"])
+    p.add_argument("--dof", choices=["x", "y", "z", "all"], default="x")
+    p.add_argument("--trials", type=_positive_int, default=13)
+    p.add_argument("--episodes", type=_positive_int, default=10)
+    p.add_argument("--iterations", type=_positive_int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=2)
+    p.add_argument("--learner", choices=["sonql", "paper"], default="sonql")
+    p.add_argument("--ground-truth", action="store_true",
+                   help="target position from the simulator instead of the camera")
+    p.add_argument("--out", default=None, help="output folder (default runs/train/<behavior>-<dof>)")
+
+    p = sub.add_parser("mission", help="the target-following mission on the learnt weights")
+    _mission_args(p)
+    p.add_argument("--seconds", type=_positive_float, default=600.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/mission")
+    p.add_argument("--no-video", action="store_true")
+
+    p = sub.add_parser("compare", help="every coordinator on the same paths and seeds")
+    _mission_args(p, coordinator=False)
+    p.add_argument("--seconds", type=_positive_float, default=600.0)
+    p.add_argument("--seeds", type=_positive_int, default=3)
+    p.add_argument("--out", default="runs/compare")
+
+    p = sub.add_parser("figures", help="the paper's learning figures from a training run")
+    p.add_argument("--run", required=True, help="a training output folder (convergence.json)")
+    p.add_argument("--out", required=True)
+
     p = sub.add_parser("bench", help="costs against bare MuJoCo, measured in one run")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="short measurements (smoke test)")
     return parser
+
+
+def _mission_args(p: argparse.ArgumentParser, coordinator: bool = True) -> None:
+    if coordinator:
+        p.add_argument("--coordinator", choices=["hybrid", "subsumption", "schema"],
+                       default="hybrid")
+    p.add_argument("--target-path", default="default",
+                   help="'default', 'holdout' or a CSV of waypoints t,x,y,z")
+    p.add_argument("--weights", default=None, help="folder of learnt weights (default: shipped)")
+    p.add_argument("--fail-thruster", type=int, choices=range(1, 9), metavar="1..8",
+                   help="fault: this thruster delivers nothing")
+    p.add_argument("--sonar-dropout", type=float, default=0.0,
+                   help="fault: probability that a sonar reads no return")
+    p.add_argument("--lose-target", type=float, default=None, metavar="T",
+                   help="fault: the camera loses the target for 20 s from time T")
+
+
+def _mission_config(args: argparse.Namespace):
+    from odin_mj.mission import MissionConfig
+    from odin_mj.sensing import PerceptionConfig
+
+    if not 0.0 <= args.sonar_dropout <= 1.0:
+        raise SystemExit("odin-mj: error: --sonar-dropout must be in [0, 1]")
+    return MissionConfig(
+        perception=PerceptionConfig(sonar_dropout=args.sonar_dropout),
+        failed_thruster=None if args.fail_thruster is None else args.fail_thruster - 1,
+        target_lost=None if args.lose_target is None else (args.lose_target, 20.0),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,6 +109,41 @@ def main(argv: list[str] | None = None) -> int:
         summary = run_rollout(args.seconds, args.out, args.controller, video=not args.no_video)
         print(json.dumps({k: v for k, v in summary.items() if k != "controller_config"}))
         print(f"wrote {args.out}/rollout.png" + ("" if args.no_video else " and rollout.mp4"))
+        return 0
+    if args.command == "train":
+        from odin_mj.training import TrainConfig, train
+
+        cfg = TrainConfig(args.behavior, args.dof, args.trials, args.episodes, args.iterations,
+                          args.seed, args.learner, args.ground_truth)
+        out = args.out or f"runs/train/{args.behavior}-{args.dof}"
+        result = train(cfg, out, args.workers)
+        finals = [t["episode_rewards"][-1] for t in result["trials"]]
+        print(f"wrote {out}/convergence.json: {len(finals)} trials, last-episode reward "
+              f"mean {sum(finals) / len(finals):.1f}, wall time {result['wall_time_s']:.0f} s")
+        return 0
+    if args.command in ("mission", "compare"):
+        from odin_mj.run_mission import WEIGHTS_DIR, run_mission
+
+        weights = args.weights or WEIGHTS_DIR
+        config = _mission_config(args)
+        if args.command == "mission":
+            metrics = run_mission(args.seconds, args.coordinator, args.seed, args.target_path,
+                                  weights, args.out, not args.no_video, config)
+            print(json.dumps({k: v for k, v in metrics.items() if k != "config"}))
+            print(f"wrote {args.out}/metrics.json, fig12-15 PNGs"
+                  + ("" if args.no_video else " and mission.mp4"))
+            return 0
+        from odin_mj.compare import compare
+
+        table = compare(args.seconds, args.seeds, args.target_path, weights, args.out, config)
+        print(table)
+        return 0
+    if args.command == "figures":
+        from odin_mj.figures import learning_figures
+
+        result = learning_figures(args.run, args.out)
+        print(json.dumps(result["convergence"]["trials_ge_900_per_episode"]))
+        print(f"wrote figures into {args.out}")
         return 0
     if args.command == "bench":
         from odin_mj.bench import run_all

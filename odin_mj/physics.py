@@ -23,6 +23,9 @@ from odin_mj import names
 SONAR_RANGE_M = 5.0
 
 
+_SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
 class PhysicsError(RuntimeError):
     """The simulation reached a non-finite state."""
 
@@ -77,6 +80,9 @@ class OdinPhysics(dm_mujoco.Physics):
         self._target_mocap = int(m.body_mocapid[target]) if target >= 0 else -1
         pool = [mujoco.mj_name2id(m, obj.mjOBJ_GEOM, g) for g in names.POOL_GEOMS]
         self._pool_geoms = np.array([g for g in pool if g >= 0])
+        self._pool_geom_set = frozenset(self._pool_geoms.tolist())
+        self._sensor_time = np.nan
+        self._sensor_stale = True
         self._transducer_sites = np.array(
             [mujoco.mj_name2id(m, obj.mjOBJ_SITE, s) for s in names.SONAR_TRANSDUCERS]
         )
@@ -87,49 +93,81 @@ class OdinPhysics(dm_mujoco.Physics):
         key = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_KEY, names.NEUTRAL_KEY)
         with self.reset_context():
             mujoco.mj_resetDataKeyframe(self.model.ptr, self.data.ptr, key)
+        self._sensor_stale = True
 
     def step_physics(self, nstep: int = 1) -> None:
         """Advance `nstep` MuJoCo steps with the current controls (our fast stepping path).
 
-        One `mj_step` call with `nstep` and one finiteness check: the overhead over a bare
-        `mujoco.mj_step` loop is what `odin-mj bench` reports as physics_overhead_ratio.
+        Sensors are not evaluated during these steps: the navigation state is read from
+        qpos/qvel (exact), and the sonar rays (8x the cost of the rest of a step) are cast by
+        `refresh_sensors` when they are read. One `mj_step` call with `nstep`, one finiteness
+        check: `odin-mj bench` compares this against bare `mujoco.mj_step` loops.
         """
-        mujoco.mj_step(self.model.ptr, self.data.ptr, nstep)
+        m = self.model.ptr
+        flags = m.opt.disableflags
+        m.opt.disableflags = flags | _SENSOR_OFF
+        try:
+            mujoco.mj_step(m, self.data.ptr, nstep)
+        finally:
+            m.opt.disableflags = flags
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise PhysicsError(f"non-finite state at t = {self.data.time:.3f} s")
 
+    def refresh_sensors(self) -> None:
+        """Evaluate all sensors at the current state (one mj_forward), once per sim time."""
+        if self._sensor_time != self.data.time or self._sensor_stale:
+            mujoco.mj_forward(self.model.ptr, self.data.ptr)
+            self._sensor_time = float(self.data.time)
+            self._sensor_stale = False
+
+    def forward(self) -> None:  # noqa: D102 (dm_control's; also marks sensors fresh)
+        super().forward()
+        self._sensor_time = float(self.data.time)
+        self._sensor_stale = False
+
     # ------------------------------------------------------------------ vehicle state
+    # The navigation state comes from qpos/qvel, which are always current (the sensors of the
+    # same names give identical values after a forward pass: tests/test_physics.py).
     def position_world(self) -> np.ndarray:
-        """Hull centre in the world frame (m)."""
-        return self.data.sensordata[self._pos].copy()
+        """Hull centre in the world frame (m): the three slide joints."""
+        return self.data.qpos[0:3].copy()
 
     def orientation_world(self) -> np.ndarray:
-        """Body-to-world rotation as a unit quaternion (w, x, y, z)."""
-        return self.data.sensordata[self._quat].copy()
+        """Body-to-world rotation as a unit quaternion (w, x, y, z): the ball joint."""
+        return self.data.qpos[3:7].copy()
 
     def rotation_world(self) -> np.ndarray:
         """Body-to-world rotation matrix (3x3): columns are the body axes in world."""
-        return self.data.xmat[self._vehicle_body].reshape(3, 3).copy()
+        mat = np.empty(9)
+        mujoco.mju_quat2Mat(mat, self.data.qpos[3:7])
+        return mat.reshape(3, 3)
 
     def euler_world(self) -> np.ndarray:
         """Roll, pitch, yaw (rad) of the body in the world frame, z-y-x convention."""
         return quat_to_euler(self.orientation_world())
 
+    def velocity_world(self) -> np.ndarray:
+        """Linear velocity of the hull centre in the world frame (m/s): the slides' rates."""
+        return self.data.qvel[0:3].copy()
+
     def velocity_body(self) -> np.ndarray:
         """Linear velocity of the hull centre in the body frame (u, v, w; m/s)."""
-        return self.data.sensordata[self._vel].copy()
-
-    def velocity_world(self) -> np.ndarray:
-        """Linear velocity of the hull centre in the world frame (m/s)."""
-        return self.rotation_world() @ self.velocity_body()
+        return self.rotation_world().T @ self.data.qvel[0:3]
 
     def angular_velocity_body(self) -> np.ndarray:
-        """Angular velocity in the body frame (p, q, r; rad/s)."""
-        return self.data.sensordata[self._gyro].copy()
+        """Angular velocity in the body frame (p, q, r; rad/s): the ball joint's rates."""
+        return self.data.qvel[3:6].copy()
 
     def depth(self) -> float:
         """Depth of the hull centre below the water surface z = 0 (m, positive down)."""
-        return float(-self.data.sensordata[self._pos][2])
+        return float(-self.data.qpos[2])
+
+    def navigation_sensors(self) -> dict[str, np.ndarray]:
+        """The MJCF's own navigation sensors (after `refresh_sensors`), for cross-checks."""
+        self.refresh_sensors()
+        d = self.data.sensordata
+        return {"position_world": d[self._pos].copy(), "orientation_world": d[self._quat].copy(),
+                "velocity_body": d[self._vel].copy(), "angular_velocity_body": d[self._gyro].copy()}
 
     # ------------------------------------------------------------------ sonar
     def sonar_ranges(self) -> np.ndarray:
@@ -138,6 +176,7 @@ class OdinPhysics(dm_mujoco.Physics):
         A beam's range is the shortest of its rays (the first echo). Rays that miss (MuJoCo's
         -1) and echoes beyond `SONAR_RANGE_M` are "no return" (np.inf).
         """
+        self.refresh_sensors()
         rays = self.data.sensordata[self._sonar_rows]
         rays = np.where((rays < 0) | (rays > SONAR_RANGE_M), np.inf, rays)
         return rays.min(axis=1)
@@ -187,6 +226,7 @@ class OdinPhysics(dm_mujoco.Physics):
     def set_target_position_world(self, position: np.ndarray) -> None:
         """Place the (kinematic, mocap) target at `position` in the world frame (m)."""
         self.data.mocap_pos[self._target_mocap] = position
+        self._sensor_stale = True
 
     def target_position_body(self) -> np.ndarray:
         """Target centre relative to the hull centre, in the body frame (m): ground truth."""
@@ -199,11 +239,9 @@ class OdinPhysics(dm_mujoco.Physics):
         d = self.data.ptr
         if d.ncon == 0:
             return 0
-        g1 = d.contact.geom1[: d.ncon]
-        g2 = d.contact.geom2[: d.ncon]
-        hull = self._hull_geom
-        pool = self._pool_geoms
-        return int(np.sum(((g1 == hull) & np.isin(g2, pool)) | ((g2 == hull) & np.isin(g1, pool))))
+        hull, pool = self._hull_geom, self._pool_geom_set
+        pairs = zip(d.contact.geom1[: d.ncon].tolist(), d.contact.geom2[: d.ncon].tolist())
+        return sum((a == hull and b in pool) or (b == hull and a in pool) for a, b in pairs)
 
     def hull_clearance_m(self) -> float:
         """Shortest distance from the hull surface to the walls or floor (m), from geometry."""

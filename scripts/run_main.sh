@@ -6,7 +6,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MUJOCO_GL=${MUJOCO_GL:-egl}
-if .venv/bin/odin-mj mission --help >/dev/null 2>&1; then
-  exec .venv/bin/odin-mj mission --out runs/mission "$@"
-fi
-exec .venv/bin/odin-mj rollout --out runs/rollout "$@"
+exec .venv/bin/odin-mj mission --out runs/mission "$@"

@@ -283,3 +283,18 @@ def test_model_matches_documented_parameters():
     ]
     np.testing.assert_allclose(model.dof_armature[ball : ball + 3], 0.0)
     np.testing.assert_allclose(thrust_matrix(model)[:, :4][[0, 1]].sum(), 0.0, atol=1e-9)
+
+
+def test_navigation_accessors_equal_the_mjcf_sensors():
+    physics = OdinPhysics.from_pool()
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        physics.set_thrust(rng.uniform(-8, 8, 8))
+        physics.step_physics(7)
+        sensors = physics.navigation_sensors()
+        np.testing.assert_allclose(sensors["position_world"], physics.position_world(), atol=1e-12)
+        np.testing.assert_allclose(sensors["velocity_body"], physics.velocity_body(), atol=1e-12)
+        np.testing.assert_allclose(sensors["angular_velocity_body"],
+                                   physics.angular_velocity_body(), atol=1e-12)
+        q, q_sensor = physics.orientation_world(), sensors["orientation_world"]
+        np.testing.assert_allclose(abs(q @ q_sensor), 1.0, atol=1e-12)

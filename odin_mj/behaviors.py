@@ -1,0 +1,294 @@
+"""The mission's two RL-based behaviors (section IV, Tables I-II): critics, activations, learners.
+
+Each DOF (x, y, z) of each behavior is learnt independently by its own neural Q-learner
+(section V: "Each degree of freedom was implemented independently with its inputs/outputs and
+rewards"). A behavior turns per-DOF states into a normalised response (Fig. 1) and learns
+off-policy from the coordinated action that was actually applied (section III), so it learns
+even while another behavior controls the vehicle.
+
+States are plain arrays, one entry per DOF, as the perception layer provides them (body frame:
+x forward along the camera axis, y left, z up):
+
+- target following (Table II): error = target position - (5, 0, 0) m in [-3, 3] m and the
+  target velocity estimate in [-0.3, 0.3] m/s; state of DOF k is (error[k], velocity[k]).
+- obstacle avoidance (Table I): centre = gravity centre of the perceived obstacles per axis in
+  [-4, 4] m (+4 when nothing is seen along an axis); state of DOF k is (centre[k],).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from odin_mj.coordination import BehaviorResponse, normalise
+from odin_mj.nql import (
+    NeuralQLearner,
+    NQLConfig,
+    WeightsError,
+    read_checkpoint,
+    write_checkpoint,
+)
+
+__all__ = [
+    "DOF_NAMES",
+    "ObstacleAvoidanceBehavior",
+    "TargetFollowingBehavior",
+    "obstacle_avoidance_activation",
+    "obstacle_avoidance_reward",
+    "obstacle_avoidance_rewards",
+    "target_following_activation",
+    "target_following_reward",
+    "target_following_rewards",
+]
+
+DOF_NAMES = ("x", "y", "z")
+_BEHAVIOR_FORMAT = 1
+
+# Table II critic thresholds, m.
+_TF_FAR = 2.0
+_TF_NEAR = 0.5
+# Table I critic thresholds, m.
+_OA_SAFE = 3.2
+_OA_DANGER = 1.6
+# Table I: the sonars see obstacles up to 4 m ([-4, 4] m codification).
+_SONAR_RANGE = 4.0
+
+
+def target_following_reward(error_axis: float) -> float:
+    """Table II critic for one DOF: dist = |x_t|; dist > 2 m -> -1, dist > 0.5 m -> 0, else +1.
+
+    The comparisons are strict, as in the table: dist == 2 gives 0 and dist == 0.5 gives +1.
+    """
+    dist = abs(error_axis)
+    if dist > _TF_FAR:
+        return -1.0
+    if dist > _TF_NEAR:
+        return 0.0
+    return 1.0
+
+
+def target_following_rewards(errors: np.ndarray) -> np.ndarray:
+    """Vectorised ``target_following_reward`` (any shape)."""
+    dist = np.abs(np.asarray(errors, dtype=np.float64))
+    return np.where(dist > _TF_FAR, -1.0, np.where(dist > _TF_NEAR, 0.0, 1.0))
+
+
+def obstacle_avoidance_reward(centre_axis: float) -> float:
+    """Table I critic for one DOF: dist = |x_o|; dist > 3.2 m -> +1, dist > 1.6 m -> 0, else -1.
+
+    The comparisons are strict, as in the table: dist == 3.2 gives 0 and dist == 1.6 gives -1.
+    """
+    dist = abs(centre_axis)
+    if dist > _OA_SAFE:
+        return 1.0
+    if dist > _OA_DANGER:
+        return 0.0
+    return -1.0
+
+
+def obstacle_avoidance_rewards(centres: np.ndarray) -> np.ndarray:
+    """Vectorised ``obstacle_avoidance_reward`` (any shape)."""
+    dist = np.abs(np.asarray(centres, dtype=np.float64))
+    return np.where(dist > _OA_SAFE, 1.0, np.where(dist > _OA_DANGER, 0.0, -1.0))
+
+
+def target_following_activation(visible: bool) -> float:
+    """Table II: act = 1 if the target is visible, otherwise 0."""
+    return 1.0 if visible else 0.0
+
+
+def obstacle_avoidance_activation(distance: float, rule: str = "proximity") -> float:
+    """Obstacle avoidance activation from an obstacle distance, m (Table I, section IV).
+
+    Table I prints "act = dist/3 (if act > 1, act = 1)", which is 1 far from obstacles and 0 at
+    contact, while section IV says "the activation level is proportional to the proximity of
+    obstacles. When obstacles are very close, the activation level is 1". The two disagree.
+
+    - ``rule="proximity"`` (default, the text's meaning with the table's 1/3 per metre slope):
+      act = (4 - dist) / 3 clipped to [0, 1]; 0 when nothing is within the 4 m sonar range,
+      1 within 1 m.
+    - ``rule="table"``: the table verbatim, act = min(dist / 3, 1).
+    """
+    if rule == "proximity":
+        return min(max((_SONAR_RANGE - distance) / 3.0, 0.0), 1.0)
+    if rule == "table":
+        return min(max(distance / 3.0, 0.0), 1.0)
+    raise ValueError(f"rule must be 'proximity' or 'table', got {rule!r}")
+
+
+class _PerDofBehavior:
+    """One neural Q-learner per learning DOF; the other DOFs are held at 0."""
+
+    name: str = ""
+    n_state: int = 0
+    preset: str = ""
+
+    def __init__(
+        self, config: NQLConfig | None = None, seed: int = 0, dofs: Sequence[int] = (0, 1, 2)
+    ) -> None:
+        self.config = NQLConfig.paper(self.preset) if config is None else config
+        if self.config.n_state != self.n_state:
+            raise ValueError(
+                f"{self.name} needs {self.n_state} state inputs per DOF, config has "
+                f"{self.config.n_state}"
+            )
+        self.seed = int(seed)
+        self.dofs = tuple(sorted({int(d) for d in dofs}))
+        if not set(self.dofs) <= {0, 1, 2}:
+            raise ValueError(f"dofs must be a subset of (0, 1, 2), got {dofs}")
+        self.learners: dict[int, NeuralQLearner] = {
+            d: NeuralQLearner(self.n_state, self.config, _dof_seed(self.seed, d)) for d in self.dofs
+        }
+
+    def _respond(self, states: np.ndarray, activation: float, explore: bool) -> BehaviorResponse:
+        v = np.zeros(3)
+        for d, learner in self.learners.items():
+            v[d] = learner.act(states[d], explore=explore)
+        return BehaviorResponse(normalise(v), min(max(float(activation), 0.0), 1.0))
+
+    def _learn(
+        self,
+        prev_states: np.ndarray,
+        applied_action: np.ndarray,
+        rewards: np.ndarray,
+        states: np.ndarray,
+    ) -> np.ndarray:
+        td = np.full(3, np.nan)
+        action = np.asarray(applied_action, dtype=np.float64).reshape(3)
+        for d, learner in self.learners.items():
+            td[d] = learner.update(prev_states[d], float(action[d]), float(rewards[d]), states[d])
+        return td
+
+    def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> None:
+        """All nets of the behavior in one atomic checkpoint file, with ``metadata`` (e.g. the
+        reward reached); config and seed are stored with every learner."""
+        payload = {
+            "behavior_format": _BEHAVIOR_FORMAT,
+            "behavior": self.name,
+            "seed": self.seed,
+            "dofs": list(self.dofs),
+            "config": self.config.to_dict(),
+            "learners": {DOF_NAMES[d]: lr.checkpoint() for d, lr in self.learners.items()},
+            "metadata": dict(metadata or {}),
+        }
+        write_checkpoint(path, payload)
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str], expected_config: NQLConfig | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Read a behavior saved by ``save``: (behavior, metadata). ``WeightsError`` on a
+        missing, truncated or corrupt file, a file of another behavior, or a config other than
+        ``expected_config``."""
+        data = read_checkpoint(path)
+        if data.get("behavior") != cls.name:
+            raise WeightsError(f"{path}: holds behavior {data.get('behavior')!r}, not {cls.name!r}")
+        try:
+            config = NQLConfig.from_dict(data["config"])
+            behavior = cls(config, int(data["seed"]), tuple(data["dofs"]))
+            saved = data["learners"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise WeightsError(f"{path}: invalid behavior checkpoint ({exc})") from exc
+        if expected_config is not None and config != expected_config:
+            raise WeightsError(f"{path}: config differs from the expected one")
+        for d in behavior.dofs:
+            if DOF_NAMES[d] not in saved:
+                raise WeightsError(f"{path}: no learner for DOF {DOF_NAMES[d]}")
+            behavior.learners[d] = NeuralQLearner.from_checkpoint(
+                saved[DOF_NAMES[d]], config, source=f"{path} [{DOF_NAMES[d]}]"
+            )
+        return behavior, dict(data.get("metadata", {}))
+
+
+def _dof_seed(seed: int, dof: int) -> int:
+    # Independent streams per DOF from one behavior seed.
+    return int(np.random.SeedSequence([seed, dof]).generate_state(1)[0])
+
+
+def _per_dof(values: Any, name: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=np.float64).reshape(-1)
+    if arr.shape != (3,):
+        raise ValueError(f"{name} must have 3 entries (x, y, z), got shape {arr.shape}")
+    return arr
+
+
+class TargetFollowingBehavior(_PerDofBehavior):
+    """Target following (Table II): per DOF, state (x_t, v_xt) -> normalised velocity a_x.
+
+    Args:
+        config: learner config for every DOF; ``NQLConfig.paper("target_following")`` default.
+        seed: behavior seed; each DOF's learner gets its own stream derived from it.
+        dofs: the DOFs that learn and act (0 = x, 1 = y, 2 = z); the others are held at 0,
+            e.g. ``dofs=(0,)`` to train x alone as in Figs. 9-11.
+    """
+
+    name = "target_following"
+    n_state = 2
+    preset = "target_following"
+
+    def respond(
+        self, error: Any, velocity: Any, activation: float, explore: bool = False
+    ) -> BehaviorResponse:
+        """Response for target error (3,), m, and velocity estimate (3,), m/s; ``activation``
+        is the perception's (Table II: 1 when visible, else 0). ``explore`` gives the
+        epsilon-greedy action of each DOF instead of the greedy one."""
+        states = np.column_stack([_per_dof(error, "error"), _per_dof(velocity, "velocity")])
+        return self._respond(states, activation, explore)
+
+    def learn(
+        self,
+        prev_error: Any,
+        prev_velocity: Any,
+        applied_action: Any,
+        error: Any,
+        velocity: Any,
+        reward: Any | None = None,
+    ) -> np.ndarray:
+        """Off-policy update of every learning DOF from the transition of one period.
+
+        ``applied_action`` (3,) is the normalised command actually applied (the coordinator's
+        output); ``reward`` (3,) defaults to Table II's critic on the new ``error``. Returns the
+        TD error per DOF (NaN for held DOFs).
+        """
+        prev = np.column_stack([_per_dof(prev_error, "error"), _per_dof(prev_velocity, "velocity")])
+        new_error = _per_dof(error, "error")
+        states = np.column_stack([new_error, _per_dof(velocity, "velocity")])
+        rewards = target_following_rewards(new_error) if reward is None else _per_dof(reward, "r")
+        return self._learn(prev, applied_action, rewards, states)
+
+
+class ObstacleAvoidanceBehavior(_PerDofBehavior):
+    """Obstacle avoidance (Table I): per DOF, state (x_o,) -> normalised velocity a_x.
+
+    Args:
+        config: learner config for every DOF; ``NQLConfig.paper("obstacle_avoidance")`` default.
+        seed: behavior seed; each DOF's learner gets its own stream derived from it.
+        dofs: the DOFs that learn and act; the others are held at 0.
+    """
+
+    name = "obstacle_avoidance"
+    n_state = 1
+    preset = "obstacle_avoidance"
+
+    def respond(self, centre: Any, activation: float, explore: bool = False) -> BehaviorResponse:
+        """Response for the obstacles' gravity centre (3,), m (+4 m where nothing is seen);
+        ``activation`` from perception (see ``obstacle_avoidance_activation``)."""
+        return self._respond(_per_dof(centre, "centre")[:, None], activation, explore)
+
+    def learn(
+        self,
+        prev_centre: Any,
+        applied_action: Any,
+        centre: Any,
+        reward: Any | None = None,
+    ) -> np.ndarray:
+        """Off-policy update of every learning DOF; ``reward`` (3,) defaults to Table I's critic
+        on the new ``centre``. Returns the TD error per DOF (NaN for held DOFs)."""
+        new_centre = _per_dof(centre, "centre")
+        rewards = obstacle_avoidance_rewards(new_centre) if reward is None else _per_dof(reward, "r")
+        return self._learn(
+            _per_dof(prev_centre, "centre")[:, None], applied_action, rewards, new_centre[:, None]
+        )

@@ -1,0 +1,186 @@
+"""Behavior coordination (section II, Figs. 1-3): the hybrid coordinator and two baselines.
+
+Every behavior answers with a normalised response (Fig. 1): a velocity vector v with |v| <= 1
+(later scaled to ODIN's maximum velocity) and an activation a in [0, 1] that says how much the
+behavior wants control. A coordinator merges the responses, given highest priority first, into
+one response of the same kind. Pure functions of plain values: no simulator here.
+
+Coordinators, all with ``coordinate(responses) -> BehaviorResponse``:
+
+- ``HybridCoordinator``: the paper's chain of hierarchical hybrid nodes (Figs. 2-3).
+- ``SubsumptionCoordinator``: competitive (Brooks [2]); the highest-priority active behavior
+  wins outright.
+- ``SchemaCoordinator``: cooperative, motor-schema style (Arkin [4]); gain- and
+  activation-weighted vector sum.
+
+Maes' action selection dynamics [3] is left out: faithfully it is a network of competence
+modules with preconditions, add and delete lists, activation spreading forward and backward
+through successor, predecessor and conflictor links, and global parameters (threshold, goal and
+state injection, decay). These two behaviors have none of that structure, and a short stand-in
+would be another competitive selector under a misleading name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+__all__ = [
+    "COORDINATORS",
+    "BehaviorResponse",
+    "Coordinator",
+    "HybridCoordinator",
+    "SchemaCoordinator",
+    "SubsumptionCoordinator",
+    "hybrid_node",
+    "normalise",
+]
+
+# Slack for floating-point rounding when checking |v| <= 1 and a in [0, 1].
+_TOL = 1e-9
+
+
+def normalise(velocity: np.ndarray) -> np.ndarray:
+    """Scale ``velocity`` down to unit norm if it is longer than 1 (normalised outputs, Fig. 1)."""
+    v = np.asarray(velocity, dtype=np.float64)
+    norm = float(np.sqrt(v @ v))
+    return v / norm if norm > 1.0 else v
+
+
+@dataclass(frozen=True)
+class BehaviorResponse:
+    """A normalised behavior output (Fig. 1).
+
+    Attributes:
+        velocity: proposed velocity (3,) in the body frame (x forward, y left, z up), |v| <= 1,
+            a fraction of ODIN's maximum velocity.
+        activation: a in [0, 1], how important it is for the behavior to take control.
+    """
+
+    velocity: np.ndarray
+    activation: float
+
+    def __post_init__(self) -> None:
+        v = np.array(self.velocity, dtype=np.float64).reshape(3)
+        v.setflags(write=False)  # frozen means frozen: no caller can change a response later
+        a = float(self.activation)
+        if not np.all(np.isfinite(v)) or float(np.sqrt(v @ v)) > 1.0 + _TOL:
+            raise ValueError(f"velocity must be finite with |v| <= 1, got {v}")
+        if not -_TOL <= a <= 1.0 + _TOL:
+            raise ValueError(f"activation must lie in [0, 1], got {a}")
+        object.__setattr__(self, "velocity", v)
+        object.__setattr__(self, "activation", min(max(a, 0.0), 1.0))
+
+    @classmethod
+    def idle(cls) -> BehaviorResponse:
+        """No wish to act: zero velocity, zero activation."""
+        return cls(np.zeros(3), 0.0)
+
+
+def hybrid_node(
+    dominant: BehaviorResponse, non_dominant: BehaviorResponse, k: float = 2.0
+) -> BehaviorResponse:
+    """One hierarchical hybrid node (Fig. 2).
+
+    The non-dominant response is weighted by (1 - a_d)^k, so a fully active dominant behavior
+    (a_d = 1) suppresses it and a partially active one lets it cooperate; the paper uses the
+    squared activation (k = 2) "to assure that in a critical situation between both, the
+    dominant will always take control" (section II):
+
+        a = min(a_d + a_nd (1 - a_d)^k, 1)
+        v = (a_d v_d + a_nd (1 - a_d)^k v_nd) / a,   v = 0 when a = 0,
+
+    with v normalised when |v| > 1 (it cannot be for k >= 1: v is then a convex combination).
+    """
+    a_d = dominant.activation
+    w_nd = non_dominant.activation * (1.0 - a_d) ** k
+    a = min(a_d + w_nd, 1.0)
+    if a <= 0.0:
+        return BehaviorResponse.idle()
+    v = (a_d * dominant.velocity + w_nd * non_dominant.velocity) / a
+    return BehaviorResponse(normalise(v), a)
+
+
+class Coordinator(Protocol):
+    """Merges behavior responses, given highest priority first, into one response."""
+
+    def coordinate(self, responses: Sequence[BehaviorResponse]) -> BehaviorResponse: ...
+
+
+@dataclass(frozen=True)
+class HybridCoordinator:
+    """The paper's hybrid coordinator: hybrid nodes chained by priority (Fig. 3).
+
+    The two highest-priority responses meet in the first node; its output is the dominant input
+    of the next node, whose non-dominant input is the next behavior, and so on.
+    """
+
+    k: float = 2.0
+    """Exponent of the dominant's (1 - a_d) weighting of the non-dominant (section II: 2)."""
+
+    def coordinate(self, responses: Sequence[BehaviorResponse]) -> BehaviorResponse:
+        """The merged response; an idle one when there are no responses."""
+        if not responses:
+            return BehaviorResponse.idle()
+        merged = responses[0]
+        for response in responses[1:]:
+            merged = hybrid_node(merged, response, self.k)
+        return merged
+
+
+@dataclass(frozen=True)
+class SubsumptionCoordinator:
+    """Competitive baseline (Brooks' subsumption [2]): the highest-priority behavior whose
+    activation exceeds ``threshold`` wins outright and suppresses all below it."""
+
+    threshold: float = 0.0
+    """A behavior is active when its activation is strictly greater than this. 0 means any
+    non-zero activation takes control; target following's activation is 0 or 1 (Table II), so
+    only the graded obstacle avoidance activation (Table I) makes the threshold matter."""
+
+    def coordinate(self, responses: Sequence[BehaviorResponse]) -> BehaviorResponse:
+        """The winner's response unchanged; an idle one when no behavior is active."""
+        for response in responses:
+            if response.activation > self.threshold:
+                return response
+        return BehaviorResponse.idle()
+
+
+@dataclass(frozen=True)
+class SchemaCoordinator:
+    """Cooperative baseline (Arkin's motor schemas [4]): every behavior contributes in
+    proportion to its gain and activation, whatever its priority.
+
+    v = sum_i g_i a_i v_i, normalised when |v| > 1; the merged activation is max_i a_i (the
+    strongest wish to act). Priority plays no part: a high-priority behavior can be cancelled
+    by others, the lack of robustness the paper attributes to cooperative methods (section I).
+    """
+
+    gains: tuple[float, ...] | None = None
+    """Per-behavior gains g_i in priority order; None gives every behavior gain 1."""
+
+    def coordinate(self, responses: Sequence[BehaviorResponse]) -> BehaviorResponse:
+        """The merged response; an idle one when there are no responses."""
+        if not responses:
+            return BehaviorResponse.idle()
+        gains = (1.0,) * len(responses) if self.gains is None else self.gains
+        if len(gains) != len(responses):
+            raise ValueError(f"{len(gains)} gains for {len(responses)} responses")
+        v = np.zeros(3)
+        for g, r in zip(gains, responses):
+            v += g * r.activation * r.velocity
+        a = max(r.activation for r in responses)
+        if a <= 0.0:
+            return BehaviorResponse.idle()
+        return BehaviorResponse(normalise(v), a)
+
+
+COORDINATORS: dict[str, type[HybridCoordinator | SubsumptionCoordinator | SchemaCoordinator]] = {
+    "hybrid": HybridCoordinator,
+    "subsumption": SubsumptionCoordinator,
+    "schema": SchemaCoordinator,
+}
+"""Coordinator classes by name; instantiate with their defaults or with keyword arguments."""

@@ -1,0 +1,195 @@
+"""The target-following mission's closed loop, one behavior period at a time (section IV).
+
+`MissionSim` owns the physics, the low-level `Vehicle` loop, the `Perception` and the target's
+path. `step(velocity)` holds a normalised body-velocity command for one behavior period (1 s):
+the target moves along its path and the velocity controller and MuJoCo run underneath at 20 Hz
+and 200 Hz; then the camera and sonars are read once. `BehaviorAgent` is the behavior-based
+controller: both behaviors and a coordinator (Figs. 3, 6). Neither knows about dm_control;
+`odin_mj.suite` wraps them as a dm_control environment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from odin_mj.behaviors import (
+    ObstacleAvoidanceBehavior,
+    TargetFollowingBehavior,
+    obstacle_avoidance_rewards,
+    target_following_rewards,
+)
+from odin_mj.control import MAX_SPEED_MPS, ControllerConfig
+from odin_mj.coordination import COORDINATORS, BehaviorResponse
+from odin_mj.physics import OdinPhysics
+from odin_mj.sensing import Percept, Perception, PerceptionConfig
+from odin_mj.target_path import TargetPath, load_shipped_path
+from odin_mj.vehicle import Vehicle
+
+#: Section IV: the vehicle follows the target 5 m ahead along its body x axis.
+FOLLOW_DISTANCE_M = 5.0
+
+
+def load_path(path: str | Path) -> TargetPath:
+    """A shipped path by name ('default', 'holdout') or a CSV file of waypoints `t,x,y,z`."""
+    text = str(path)
+    if text in ("default", "holdout"):
+        return load_shipped_path(text)
+    return TargetPath.from_csv(text)
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """The mission's settings; defaults are the paper's mission."""
+
+    period_s: float = 1.0  #: behavior sample time (section V)
+    controller: str = "adaptive"  #: low-level velocity controller
+    target_path: str = "default"  #: shipped path name or CSV
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    failed_thruster: int | None = None  #: 0-based index of a failed thruster (fault), or None
+    #: (start s, duration s): the camera loses the target for that window (fault), or None.
+    target_lost: tuple[float, float] | None = None
+    #: Re-place the vehicle behind the target after this many periods without seeing it
+    #: (training only: an episode must not idle once the target is gone); 0 = never.
+    lost_reset_periods: int = 0
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class MissionSim:
+    """ODIN, its perception and the moving target, stepped one behavior period at a time."""
+
+    def __init__(self, config: MissionConfig = MissionConfig(), seed: int = 0,
+                 path: TargetPath | None = None) -> None:
+        self.config = config
+        self.physics = OdinPhysics.from_pool()
+        self.vehicle = Vehicle(self.physics, config.controller, ControllerConfig())
+        self.perception = Perception(self.physics, config.perception, seed)
+        self.path = path if path is not None else load_path(config.target_path)
+        self.periods_per_step = max(1, round(config.period_s / self.vehicle.control_period_s))
+        if config.failed_thruster is not None:
+            self.vehicle.fail_thruster(config.failed_thruster)
+        self.path_time0 = 0.0
+        self.collisions = 0
+        self.lost_resets = 0
+        self._in_contact = False
+        self._unseen = 0
+
+    @property
+    def time(self) -> float:
+        """Mission time (s) since the last reset."""
+        return float(self.physics.data.time)
+
+    def path_time(self) -> float:
+        return self.path_time0 + self.time
+
+    def reset(self, path_time0: float = 0.0) -> Percept:
+        """Neutral keyframe, target at its path's `path_time0`, vehicle 5 m behind it."""
+        self.physics.reset_to_neutral()
+        self.vehicle.reset()
+        self.perception.reset()
+        self.path_time0 = float(path_time0)
+        self.collisions = 0
+        self.lost_resets = 0
+        self._in_contact = False
+        self._unseen = 0
+        self._place_behind_target()
+        return self.perception.sense(self.config.period_s)
+
+    def _place_behind_target(self) -> None:
+        target = self.path.position(self.path_time())
+        self.physics.set_target_position_world(target)
+        # Heading world +y: body x is world +y, so "5 m behind" is -5 m in world y.
+        self.physics.data.qpos[:3] = target - np.array([0.0, FOLLOW_DISTANCE_M, 0.0])
+        self.physics.data.qvel[:] = 0.0
+        self.physics.forward()
+
+    def camera_blind(self) -> bool:
+        """True inside the configured target-lost window."""
+        lost = self.config.target_lost
+        return lost is not None and lost[0] <= self.time < lost[0] + lost[1]
+
+    def step(self, velocity: np.ndarray) -> Percept:
+        """Hold the normalised body velocity `velocity` (|v| <= 1) for one behavior period."""
+        velocity = np.asarray(velocity, dtype=float)
+        if velocity.shape != (3,) or not np.isfinite(velocity).all():
+            raise ValueError(f"velocity command must be 3 finite values, got {velocity!r}")
+        self.vehicle.setpoint_body = np.clip(velocity, -1.0, 1.0) * MAX_SPEED_MPS
+        for _ in range(self.periods_per_step):
+            self.physics.set_target_position_world(self.path.position(self.path_time()))
+            self.vehicle.control_step()
+            touching = self.physics.pool_contacts() > 0
+            if touching and not self._in_contact:
+                self.collisions += 1  # a contact event: the start of a touch
+            self._in_contact = touching
+        self.perception.target_hidden = self.camera_blind()
+        percept = self.perception.sense(self.config.period_s)
+        if self.config.lost_reset_periods:
+            self._unseen = 0 if percept.target.visible else self._unseen + 1
+            if self._unseen >= self.config.lost_reset_periods:
+                self.lost_resets += 1
+                self._unseen = 0
+                self.vehicle.reset()
+                self.perception.reset()
+                self._place_behind_target()
+                percept = self.perception.sense(self.config.period_s)
+        return percept
+
+    def close(self) -> None:
+        self.perception.close()
+
+
+def target_rewards(percept: Percept) -> np.ndarray:
+    """Table II's critic per DOF; a lost target is the worst case (-1 on every DOF).
+
+    The paper is silent on the reward while the target is not seen. Its error is codified as 0
+    then, which the critic would score +1, so a lost target is scored as dist > 2 m instead.
+    """
+    if not percept.target.visible:
+        return np.full(3, -1.0)
+    return target_following_rewards(percept.target.error)
+
+
+def obstacle_rewards(percept: Percept) -> np.ndarray:
+    """Table I's critic per DOF on the obstacle centre."""
+    return obstacle_avoidance_rewards(percept.obstacle.centre)
+
+
+@dataclass
+class AgentStep:
+    """One period's decision: the behaviors' responses and the coordinated one."""
+
+    obstacle: BehaviorResponse
+    target: BehaviorResponse
+    command: BehaviorResponse
+
+
+class BehaviorAgent:
+    """Obstacle avoidance (dominant) and target following, merged by a coordinator (Fig. 6)."""
+
+    def __init__(self, target: TargetFollowingBehavior, obstacle: ObstacleAvoidanceBehavior,
+                 coordinator: str = "hybrid") -> None:
+        if coordinator not in COORDINATORS:
+            raise ValueError(f"unknown coordinator {coordinator!r}; choose from "
+                             f"{sorted(COORDINATORS)}")
+        self.target = target
+        self.obstacle = obstacle
+        self.coordinator_name = coordinator
+        self.coordinator = COORDINATORS[coordinator]()
+
+    def act(self, percept: Percept, explore: bool = False) -> AgentStep:
+        o = self.obstacle.respond(percept.obstacle.centre, percept.obstacle.activation, explore)
+        t = self.target.respond(percept.target.error, percept.target.velocity,
+                                percept.target.activation, explore)
+        return AgentStep(o, t, self.coordinator.coordinate([o, t]))
+
+    def learn(self, prev: Percept, applied: np.ndarray, new: Percept) -> None:
+        """Off-policy updates of both behaviors from the command actually applied."""
+        if prev.target.visible and new.target.visible:
+            self.target.learn(prev.target.error, prev.target.velocity, applied,
+                              new.target.error, new.target.velocity, target_rewards(new))
+        self.obstacle.learn(prev.obstacle.centre, applied, new.obstacle.centre)

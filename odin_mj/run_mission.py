@@ -1,0 +1,225 @@
+"""`odin-mj mission`: the target-following mission on learnt weights, with metrics, figures, MP4.
+
+Outputs in DIR: metrics.json, log.json (the per-period signals), fig12_errors.png,
+fig13_paths3d.png, fig14_top.png, fig15_lateral.png and mission.mp4 (chase view, onboard camera
+with the detector's blob, activations overlaid).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from odin_mj import names
+from odin_mj.mission import BehaviorAgent, MissionConfig, MissionSim, target_rewards
+
+#: Shipped learnt weights (odin_mj/weights/), loaded by default.
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+TARGET_WEIGHTS = "target_following.ckpt"
+OBSTACLE_WEIGHTS = "obstacle_avoidance.ckpt"
+
+
+def load_agent(weights_dir: str | Path = WEIGHTS_DIR, coordinator: str = "hybrid") -> BehaviorAgent:
+    """Both learnt behaviors from `weights_dir`; WeightsError names a missing or bad file."""
+    from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+    from odin_mj.nql import WeightsError
+
+    weights_dir = Path(weights_dir)
+    if not weights_dir.is_dir():
+        raise WeightsError(f"weights folder not found: {weights_dir}")
+    target, _ = TargetFollowingBehavior.load(weights_dir / TARGET_WEIGHTS)
+    obstacle, _ = ObstacleAvoidanceBehavior.load(weights_dir / OBSTACLE_WEIGHTS)
+    return BehaviorAgent(target, obstacle, coordinator)
+
+
+def run_mission(
+    seconds: float = 600.0,
+    coordinator: str = "hybrid",
+    seed: int = 0,
+    target_path: str = "default",
+    weights: str | Path = WEIGHTS_DIR,
+    out: str | Path | None = "runs/mission",
+    video: bool = True,
+    config: MissionConfig | None = None,
+    learn: bool = False,
+    video_size: tuple[int, int] = (640, 360),
+    progress: bool = True,
+) -> dict:
+    """Run the mission and (if `out`) write its outputs; return the metrics."""
+    if not np.isfinite(seconds) or seconds <= 0:
+        raise ValueError(f"seconds must be positive, got {seconds}")
+    config = replace(config or MissionConfig(), target_path=target_path)
+    agent = load_agent(weights, coordinator)
+    sim = MissionSim(config, seed=seed)
+    rng = np.random.default_rng(seed)
+    # Seed 0 starts where the vehicle's keyframe is (the path's t = 0); other seeds start at a
+    # random point of the path, so `compare --seeds N` sees different situations.
+    t0 = 0.0 if seed == 0 else float(rng.uniform(0.0, sim.path.period))
+    percept = sim.reset(path_time0=t0)
+    n = int(round(seconds / config.period_s))
+    log: dict[str, list] = {k: [] for k in (
+        "t", "vehicle", "target", "error", "visible", "reward", "obstacle_activation",
+        "command", "clearance", "obstacle_centre")}
+    frames: list[np.ndarray] = []
+    if video:
+        from odin_mj.render import CameraRenderer
+
+        chase = CameraRenderer(sim.physics, names.CHASE_CAMERA, *video_size)
+    wall0 = time.perf_counter()
+    min_clearance = np.inf
+    for _ in tqdm(range(n), desc=f"mission {coordinator}", unit="s", disable=not progress,
+                  leave=False):
+        decision = agent.act(percept)
+        command = decision.command.velocity * decision.command.activation
+        new = sim.step(command)
+        if learn:
+            agent.learn(percept, command, new)
+        clearance = sim.physics.hull_clearance_m()
+        min_clearance = min(min_clearance, clearance)
+        truth = sim.physics.target_position_body() - np.array([5.0, 0.0, 0.0])
+        log["t"].append(sim.time)
+        log["vehicle"].append(sim.physics.position_world().tolist())
+        log["target"].append(sim.physics.target_position_world().tolist())
+        log["error"].append(truth.tolist())
+        log["visible"].append(bool(new.target.visible))
+        log["reward"].append(target_rewards(new).tolist())
+        log["obstacle_activation"].append(float(new.obstacle.activation))
+        log["obstacle_centre"].append(new.obstacle.centre.tolist())
+        log["command"].append(command.tolist())
+        log["clearance"].append(clearance)
+        if video:
+            frames.append(_video_frame(chase.render(), new, decision, sim))
+        percept = new
+    wall = time.perf_counter() - wall0
+    metrics = mission_metrics(log, coordinator, seconds, sim.collisions, min_clearance)
+    metrics.update(wall_time_s=wall, seed=seed, target_path=target_path,
+                   config=config.to_dict())
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        (out / "log.json").write_text(json.dumps(log))
+        plot_mission(log, out)
+        if video:
+            from odin_mj.render import write_mp4
+
+            write_mp4(out / "mission.mp4", frames, fps=8.0)
+    if video:
+        chase.close()
+    sim.close()
+    return metrics
+
+
+def mission_metrics(log: dict, coordinator: str, seconds: float, collisions: int,
+                    min_clearance: float) -> dict:
+    """The mission's figures of merit from its log."""
+    err = np.array(log["error"])
+    vis = np.array(log["visible"])
+    veh = np.array(log["vehicle"])
+    cmd = np.array(log["command"])
+    # Jerk of the commanded velocity: third difference of the command's integral, i.e. the
+    # second difference of the command (m/s^3 at the 1 s period).
+    jerk = np.diff(cmd * (1 / 3), n=2, axis=0)
+    return {
+        "coordinator": coordinator,
+        "seconds": seconds,
+        "tracking_rmse_m": {k: float(np.sqrt(np.mean(err[:, i] ** 2)))
+                            for i, k in enumerate("xyz")},
+        "target_visible_fraction": float(vis.mean()),
+        "collisions": int(collisions),
+        "min_clearance_m": float(min_clearance),
+        "obstacle_activation_mean": float(np.mean(log["obstacle_activation"])),
+        "path_length_m": float(np.linalg.norm(np.diff(veh, axis=0), axis=1).sum()),
+        "mean_jerk": float(np.linalg.norm(jerk, axis=1).mean()) if len(jerk) else 0.0,
+        "accumulated_reward": {k: float(np.sum(np.array(log["reward"])[:, i]))
+                               for i, k in enumerate("xyz")},
+    }
+
+
+def _video_frame(chase: np.ndarray, percept, decision, sim) -> np.ndarray:  # noqa: ANN001
+    import cv2
+
+    from odin_mj.render import inset, put_text
+
+    onboard = percept.frame
+    if onboard is None:
+        onboard = np.zeros((120, 160, 3), np.uint8)
+    onboard = onboard.copy()
+    det = percept.detection
+    if det is not None and np.isfinite(det.radius_px):
+        u, v = det.centroid_px
+        cv2.circle(onboard, (int(u), int(v)), max(2, int(det.radius_px)), (0, 255, 0), 1)
+    frame = inset(chase, onboard, scale=0.33, label="front_camera + detector")
+    put_text(frame, f"t {sim.time:6.1f} s", (10, 20))
+    put_text(frame, f"obstacle avoidance a = {decision.obstacle.activation:.2f}", (10, 40))
+    put_text(frame, f"target following  a = {decision.target.activation:.2f}", (10, 60))
+    e = percept.target.error
+    put_text(frame, "error x y z " + " ".join(f"{x:+.2f}" for x in e), (10, 80))
+    return frame
+
+
+def plot_mission(log: dict, out: Path) -> None:
+    """Figs. 12-15 of the paper from a mission log."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.array(log["t"])
+    err = np.array(log["error"])
+    rew = np.array(log["reward"])
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    for i, k in enumerate("xyz"):
+        axes[i].plot(t, err[:, i], label=f"error {k}")
+        axes[i].plot(t, rew[:, i], lw=0.6, alpha=0.7, label=f"reward {k}")
+        axes[i].set_ylabel(f"{k} [m]")
+        axes[i].legend(loc="upper right")
+        axes[i].grid(alpha=0.3)
+    axes[3].plot(t, log["obstacle_activation"], "C3")
+    axes[3].set_ylabel("obstacle act.")
+    axes[3].set_xlabel("time [s]")
+    axes[3].grid(alpha=0.3)
+    fig.suptitle("Fig. 12: tracking errors, rewards and obstacle-avoidance activation")
+    fig.tight_layout()
+    fig.savefig(out / "fig12_errors.png", dpi=90)
+    plt.close(fig)
+
+    veh, tgt = np.array(log["vehicle"]), np.array(log["target"])
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*tgt.T, "C3", label="target")
+    ax.plot(*veh.T, "C0", label="ODIN")
+    ax.set_xlim(-8, 8)
+    ax.set_ylim(-10, 10)
+    ax.set_zlim(-8, 0)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend()
+    ax.set_title("Fig. 13: target and ODIN paths")
+    fig.savefig(out / "fig13_paths3d.png", dpi=90)
+    plt.close(fig)
+
+    for name, (i, j), lims, title in (
+        ("fig14_top.png", (0, 1), ((-8, 8), (-10, 10)), "Fig. 14: top view"),
+        ("fig15_lateral.png", (1, 2), ((-10, 10), (-8, 0)), "Fig. 15: lateral view"),
+    ):
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.plot(tgt[:, i], tgt[:, j], "C3", label="target")
+        ax.plot(veh[:, i], veh[:, j], "C0", label="ODIN")
+        ax.add_patch(plt.Rectangle((lims[0][0], lims[1][0]), lims[0][1] - lims[0][0],
+                                   lims[1][1] - lims[1][0], fill=False, lw=2, color="k"))
+        ax.set_xlim(lims[0][0] - 0.5, lims[0][1] + 0.5)
+        ax.set_ylim(lims[1][0] - 0.5, lims[1][1] + 0.5)
+        ax.set_aspect("equal")
+        ax.set_xlabel("xyz"[i] + " [m]")
+        ax.set_ylabel("xyz"[j] + " [m]")
+        ax.set_title(title + " (pool walls in black)")
+        ax.legend()
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)

@@ -1,0 +1,156 @@
+"""One behavior period's perception: the onboard camera and the sonar ring, read once.
+
+`Perception.sense(dt)` renders `front_camera` off-screen, runs the colour-segmentation
+`TargetDetector`, feeds the detection to the alpha-beta filter (target velocity relative to the
+vehicle, as the camera sees it) and reduces the eight sonar returns to the obstacle centre
+(Table I). With `ground_truth=True` the target's position comes from the simulator instead of
+the camera (same filter, same codification), so the cost of perception in learning and tracking
+can be measured.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+
+from odin_mj import names
+from odin_mj.perception import AlphaBetaFilter, Detection, TargetDetector, TargetState, target_state
+from odin_mj.physics import OdinPhysics
+from odin_mj.sonar import ObstacleState, SonarNoise, obstacle_state
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Perception settings; the defaults are the mission's."""
+
+    camera_width: int = 160  #: px; 160 x 120 renders in ~2.5 ms on the CPU
+    camera_height: int = 120  #: px
+    ground_truth: bool = False  #: target position from the simulator, not the camera
+    sonar_noise_m: float = 0.0  #: sonar range noise (1 sigma, m); off by default
+    sonar_dropout: float = 0.0  #: probability that a sonar reads no return; off by default
+    camera_turbidity: float = 0.0  #: water attenuation on the image (0 = clear pool, off)
+    size_calibration: float = 1.0  #: detector's apparent-radius scale factor
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class Percept:
+    """What the behaviors see in one period (all body frame, SI)."""
+
+    target: TargetState
+    obstacle: ObstacleState
+    detection: Detection | None
+    sonar_ranges: np.ndarray
+    frame: np.ndarray | None  #: the camera image, when rendered
+
+
+class Perception:
+    """The camera + detector + filter and the sonar reduction of one vehicle."""
+
+    def __init__(
+        self,
+        physics: OdinPhysics,
+        config: PerceptionConfig = PerceptionConfig(),
+        seed: int = 0,
+    ) -> None:
+        self.physics = physics
+        self.config = config
+        model = physics.model.ptr
+        cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, names.FRONT_CAMERA)
+        target_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TARGET_GEOM)
+        #: Optical centre in the body frame: the detector measures from there.
+        self.camera_offset_body = model.cam_pos[cam].copy()
+        self.detector = TargetDetector(
+            fovy_deg=float(model.cam_fovy[cam]),
+            width=config.camera_width,
+            height=config.camera_height,
+            target_radius_m=float(model.geom_size[target_geom, 0]),
+            size_calibration=config.size_calibration,
+        )
+        self.filter = AlphaBetaFilter()
+        self.origins_body, self.directions_body = physics.sonar_geometry_body()
+        rng = np.random.default_rng(seed)
+        self.sonar_noise = (
+            SonarNoise(config.sonar_noise_m, config.sonar_dropout, rng)
+            if config.sonar_noise_m > 0 or config.sonar_dropout > 0
+            else None
+        )
+        self._rng = rng
+        self._camera = None
+        if not config.ground_truth:
+            from odin_mj.render import CameraRenderer
+
+            self._camera = CameraRenderer(
+                physics, names.FRONT_CAMERA, config.camera_width, config.camera_height
+            )
+        #: Set True to drop the target from the camera (fault injection: target lost).
+        self.target_hidden = False
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self.target_hidden = False
+
+    def render(self) -> np.ndarray:
+        """The onboard camera's image now (H x W x 3 uint8), with the optional turbidity."""
+        if self._camera is None:
+            raise RuntimeError("ground-truth perception renders no camera")
+        frame = self._camera.render()
+        if self.config.camera_turbidity > 0:
+            from odin_mj.perception import water_attenuation
+
+            rel = self.physics.target_position_body()
+            frame = water_attenuation(
+                frame, float(np.linalg.norm(rel)), self.config.camera_turbidity, self._rng
+            )
+        return frame
+
+    def detect(self) -> tuple[Detection | None, np.ndarray | None]:
+        """Target detection (body frame, from the hull centre) and the frame it came from."""
+        if self.target_hidden:
+            return None, None
+        if self._camera is None:
+            rel = self.physics.target_position_body()
+            # Ground truth still needs the target's centre in the camera's field of view.
+            in_camera = rel - self.camera_offset_body
+            if in_camera[0] <= 0:
+                return None, None
+            u, v = self.detector.project(in_camera)
+            if not (0 <= u < self.config.camera_width and 0 <= v < self.config.camera_height):
+                return None, None
+            return Detection(rel, float("nan"), (u, v)), None
+        frame = self.render()
+        det = self.detector.detect(frame)
+        if det is not None:
+            det = Detection(
+                det.position_body + self.camera_offset_body,
+                det.pixel_area,
+                det.centroid_px,
+                det.radius_px,
+                det.touches_border,
+            )
+        return det, frame
+
+    def sense(self, dt: float = 1.0) -> Percept:
+        """Read the camera and the sonars once (one behavior period of `dt` seconds)."""
+        det, frame = self.detect()
+        relative = self.filter.update(None if det is None else det.position_body, dt)
+        # Table II's input is "an estimation of the target speed": the camera gives the
+        # target's velocity relative to the vehicle; adding the vehicle's own velocity
+        # (navigation, body frame; the attitude is held fixed) gives the target's velocity
+        # through the water, which shows the feed-forward a follower needs: with the relative
+        # velocity alone, a target moving steadily looks the same as one standing still.
+        velocity = relative + self.physics.velocity_body() if det is not None else relative
+        target = target_state(None if det is None else det.position_body, velocity)
+        ranges = self.physics.sonar_ranges()
+        if self.sonar_noise is not None:
+            ranges = self.sonar_noise.apply(ranges)
+        obstacle = obstacle_state(ranges, self.origins_body, self.directions_body)
+        return Percept(target, obstacle, det, ranges, frame)
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()

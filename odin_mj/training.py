@@ -1,0 +1,277 @@
+"""Training the behaviors in the simulator, each alone as in the paper (section V, Fig. 11).
+
+A *trial* is one learner trained from scratch for `episodes` episodes of `iterations` behavior
+periods (1 s each) with the camera detector and the sonars in the loop. Trials run in parallel
+processes, each seeded and deterministic. After every episode a trial writes an atomic
+checkpoint (weights, optimiser, replay database, RNG and the rewards so far), so an interrupted
+run resumes from its last finished episode and finished trials are never redone.
+
+Choices where the paper is silent (also in the note of the run's convergence.json):
+- Every episode starts from the neutral keyframe with the vehicle 5 m behind the target, at a
+  start time along the target's path drawn from the trial's seed.
+- Training one DOF of target following uses a target that moves along that DOF only (speed
+  between 0 and 0.2 m/s), with the other DOFs held at zero; `--dof all` learns the three DOFs
+  together on the default 3-D path.
+- A lost target (not seen for 10 periods) puts the vehicle back 5 m behind it; while the target
+  is unseen the critic scores -1 on every DOF and no update is made (there is no state).
+- Obstacle avoidance starts each episode at a random place in the pool, near walls or floor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+BEHAVIORS = ("target-following", "obstacle-avoidance")
+DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
+LEARNERS = ("sonql", "paper")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run (a set of trials)."""
+
+    behavior: str = "target-following"
+    """Which behavior learns: target-following (Table II) or obstacle-avoidance (Table I)."""
+    dof: str = "x"
+    """DOF that learns: x, y, z or all."""
+    trials: int = 13
+    """Independent learning trials (Fig. 11: 13)."""
+    episodes: int = 10
+    """Episodes per trial (Fig. 11: 10)."""
+    iterations: int = 1000
+    """Behavior periods (1 s) per episode (Fig. 11: 1000)."""
+    seed: int = 0
+    """Base seed; trial k uses the seed sequence (seed, k)."""
+    learner: str = "sonql"
+    """Learner preset: 'paper' (Tables I-II exactly) or 'sonql' (the improved one)."""
+    ground_truth: bool = False
+    """Target position from the simulator instead of the camera."""
+
+    def __post_init__(self) -> None:
+        if self.behavior not in BEHAVIORS:
+            raise ValueError(f"behavior must be one of {BEHAVIORS}, got {self.behavior!r}")
+        if self.dof not in DOFS:
+            raise ValueError(f"dof must be one of {tuple(DOFS)}, got {self.dof!r}")
+        if self.learner not in LEARNERS:
+            raise ValueError(f"learner must be one of {LEARNERS}, got {self.learner!r}")
+        for name in ("trials", "episodes", "iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _nql_config(cfg: TrainConfig):
+    from odin_mj.nql import NQLConfig
+
+    preset = "target_following" if cfg.behavior == "target-following" else "obstacle_avoidance"
+    return NQLConfig.sonql(preset) if cfg.learner == "sonql" else NQLConfig.paper(preset)
+
+
+def training_path(dof: str):
+    """The target's path for training one DOF: along that DOF only, 0-0.2 m/s, looped.
+
+    In the body frame of a vehicle heading world +y: body x = world y, body y = world -x, body
+    z = world z. The vehicle starts 5 m behind the target at (0, 2, -4).
+    """
+    from odin_mj.target_path import TargetPath, load_shipped_path
+
+    if dof == "all":
+        return load_shipped_path("default")
+    # Displacements along the DOF (m) at times (s): dwells give speed 0, ramps up to ~0.18 m/s.
+    profile = [(0, 0.0), (10, 0.0), (40, 4.0), (48, 4.0), (78, 1.0), (85, 1.0), (115, -2.0),
+               (122, -2.0), (150, 0.5), (160, 0.5), (185, 0.0)]
+    axis = {"x": np.array([0.0, 1.0, 0.0]), "y": np.array([-1.0, 0.0, 0.0]),
+            "z": np.array([0.0, 0.0, -0.5])}[dof]
+    start = np.array([0.0, 2.0, -4.0])
+    rows = [[t, *(start + s * axis)] for t, s in profile]
+    return TargetPath.from_waypoints(np.array(rows))
+
+
+def _trial_seed(cfg: TrainConfig, trial: int) -> int:
+    return int(np.random.SeedSequence([cfg.seed, trial]).generate_state(1)[0])
+
+
+def _episode_rng(seed: int, episode: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, 7, episode]))
+
+
+def _new_behavior(cfg: TrainConfig, seed: int):
+    from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+
+    cls = TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
+    return cls(_nql_config(cfg), seed, DOFS[cfg.dof])
+
+
+def _load_behavior(cfg: TrainConfig, path: Path):
+    from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+
+    cls = TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
+    return cls.load(path, expected_config=_nql_config(cfg))
+
+
+def run_episode(cfg: TrainConfig, sim, behavior, rng: np.random.Generator,
+                trace: list | None = None) -> float:
+    """One training episode; returns the accumulated reward (mean over the learning DOFs)."""
+    from odin_mj.mission import obstacle_rewards, target_rewards
+
+    dofs = list(DOFS[cfg.dof])
+    total = 0.0
+    if cfg.behavior == "target-following":
+        prev = sim.reset(path_time0=float(rng.uniform(0.0, sim.path.period)))
+        for _ in range(cfg.iterations):
+            response = behavior.respond(prev.target.error, prev.target.velocity,
+                                        prev.target.activation, explore=True)
+            command = response.velocity * response.activation
+            new = sim.step(command)
+            rewards = target_rewards(new)
+            total += float(np.mean(rewards[dofs]))
+            if prev.target.visible and new.target.visible:
+                behavior.learn(prev.target.error, prev.target.velocity, command,
+                               new.target.error, new.target.velocity, rewards)
+            if trace is not None:
+                d = dofs[0]
+                trace.append([sim.time, float(prev.target.error[d]),
+                              float(prev.target.velocity[d]), float(rewards[d]),
+                              float(command[d])])
+            prev = new
+        return total
+    # Obstacle avoidance: start somewhere in the pool, often near a wall or the floor.
+    sim.reset()
+    low, high = np.array([-7.3, -9.3, -7.3]), np.array([7.3, 9.3, -0.7])
+    sim.physics.data.qpos[:3] = rng.uniform(low, high)
+    sim.physics.forward()
+    sim.physics.step_physics(1)
+    prev = sim.step(np.zeros(3))
+    for _ in range(cfg.iterations):
+        response = behavior.respond(prev.obstacle.centre, 1.0, explore=True)
+        command = response.velocity
+        new = sim.step(command)
+        rewards = obstacle_rewards(new)
+        total += float(np.mean(rewards[dofs]))
+        behavior.learn(prev.obstacle.centre, command, new.obstacle.centre, rewards)
+        if trace is not None:
+            d = dofs[0]
+            trace.append([sim.time, float(prev.obstacle.centre[d]), 0.0, float(rewards[d]),
+                          float(command[d])])
+        prev = new
+    return total
+
+
+def _make_sim(cfg: TrainConfig, seed: int):
+    from odin_mj.mission import MissionConfig, MissionSim
+    from odin_mj.sensing import PerceptionConfig
+
+    if cfg.behavior == "target-following":
+        path = training_path(cfg.dof)
+    else:  # the target is parked out of the way
+        from odin_mj.target_path import TargetPath
+
+        path = TargetPath.from_waypoints(np.array([[0, 0, 9.0, -0.6], [100, 0, 9.0, -0.6]]))
+    mcfg = MissionConfig(perception=PerceptionConfig(ground_truth=cfg.ground_truth),
+                         lost_reset_periods=10 if cfg.behavior == "target-following" else 0)
+    return MissionSim(mcfg, seed=seed, path=path)
+
+
+def run_trial(cfg: TrainConfig, trial: int, out: Path, progress=None) -> dict:  # noqa: ANN001
+    """Train trial `trial`, resuming from its checkpoint; returns {"seed", "episode_rewards"}."""
+    import torch
+
+    torch.set_num_threads(1)
+    seed = _trial_seed(cfg, trial)
+    ckpt = out / "trials" / f"trial_{trial:02d}.ckpt"
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
+    rewards: list[float] = []
+    if ckpt.exists():
+        behavior, meta = _load_behavior(cfg, ckpt)
+        rewards = list(meta["episode_rewards"])
+        if progress is not None:
+            progress.put(len(rewards))
+    else:
+        behavior = _new_behavior(cfg, seed)
+    if len(rewards) < cfg.episodes:
+        sim = _make_sim(cfg, seed)
+        try:
+            for episode in range(len(rewards), cfg.episodes):
+                trace = [] if trial == 0 else None
+                r = run_episode(cfg, sim, behavior, _episode_rng(seed, episode), trace)
+                rewards.append(r)
+                if trace is not None:
+                    _atomic_json(out / "trials" / f"trace_{trial:02d}_ep{episode:02d}.json",
+                                 {"columns": ["t", "state", "velocity", "reward", "action"],
+                                  "rows": trace})
+                behavior.save(ckpt, {"episode_rewards": rewards, "trial": trial,
+                                     "reward_reached": r, "train_config": cfg.to_dict()})
+                if progress is not None:
+                    progress.put(1)
+        finally:
+            sim.close()
+    return {"seed": seed, "episode_rewards": rewards}
+
+
+def _atomic_json(path: Path, payload: dict) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(payload))
+    os.replace(tmp, path)
+
+
+def _worker(args):  # noqa: ANN001
+    cfg, trial, out, queue = args
+    return trial, run_trial(cfg, trial, Path(out), queue)
+
+
+def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
+    """Run (or resume) all trials and write `out/convergence.json`; return its content."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    conv_path = out / "convergence.json"
+    if conv_path.exists():
+        old = json.loads(conv_path.read_text())
+        if old.get("train_config") != cfg.to_dict():
+            raise ValueError(f"{out} holds a run with another configuration; choose a new --out")
+    result = {
+        "behavior": cfg.behavior,
+        "dof": cfg.dof,
+        "config": {"learner": _nql_config(cfg).to_dict(), **cfg.to_dict()},
+        "train_config": cfg.to_dict(),
+        "trials": [None] * cfg.trials,
+    }
+    t0 = time.perf_counter()
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager:
+        queue = manager.Queue()
+        jobs = [(cfg, k, str(out), queue) for k in range(cfg.trials)]
+        bar = tqdm(total=cfg.trials * cfg.episodes, desc=f"train {cfg.behavior} {cfg.dof}",
+                   unit="episode")
+        with ctx.Pool(max(1, workers)) as pool:
+            pending = pool.imap_unordered(_worker, jobs)
+            done = 0
+            while done < cfg.trials:
+                try:
+                    trial, res = pending.next(timeout=0.5)
+                    result["trials"][trial] = res
+                    done += 1
+                    finished = [t for t in result["trials"] if t is not None]
+                    _atomic_json(conv_path, {**result, "trials": finished,
+                                             "wall_time_s": time.perf_counter() - t0})
+                except mp.TimeoutError:
+                    pass
+                while not queue.empty():
+                    bar.update(queue.get())
+            while not queue.empty():
+                bar.update(queue.get())
+        bar.close()
+    result["wall_time_s"] = time.perf_counter() - t0
+    _atomic_json(conv_path, result)
+    return result

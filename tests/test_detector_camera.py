@@ -1,0 +1,101 @@
+"""The colour-segmentation detector on the real onboard camera, against ground truth."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from odin_mj import names
+from odin_mj.physics import OdinPhysics
+from odin_mj.sensing import Perception
+
+N_POSES = 200
+
+
+@pytest.fixture(scope="module")
+def scene():
+    physics = OdinPhysics.from_pool()
+    perception = Perception(physics)
+    yield physics, perception
+    perception.close()
+
+
+def _visible_fraction(physics, perception, target_geom):
+    """Fraction of the target's silhouette inside the frame (segmentation ground truth)."""
+    seg = perception._camera.segmentation()
+    in_frame = np.count_nonzero(
+        (seg[..., 0] == target_geom) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
+    )
+    return in_frame
+
+
+def test_detector_on_the_real_camera_meets_its_accuracy(scene):
+    physics, perception = scene
+    det = perception.detector
+    rng = np.random.default_rng(0)
+    target_geom = mujoco.mj_name2id(physics.model.ptr, mujoco.mjtObj.mjOBJ_GEOM,
+                                    names.TARGET_GEOM)
+    lo, hi = np.array([-7.5, -9.5, -7.5]), np.array([7.5, 9.5, -0.5])
+    errors, bearings, missed, n = [], [], 0, 0
+    while n < N_POSES:
+        rng_m = rng.uniform(1.0, 8.0)
+        # A direction well inside the field of view (the half-visible case is tested apart).
+        u, v = rng.uniform(15, det.width - 15), rng.uniform(15, det.height - 15)
+        ray = det.ray_body(u, v)
+        rel = perception.camera_offset_body + rng_m * ray / np.linalg.norm(ray)
+        world = physics.position_world() + physics.rotation_world() @ rel
+        if np.any(world < lo) or np.any(world > hi):
+            continue
+        physics.set_target_position_world(world)
+        physics.forward()
+        n += 1
+        d, _ = perception.detect()
+        if d is None:
+            missed += 1
+            continue
+        truth = physics.target_position_body()
+        errors.append(np.linalg.norm(d.position_body - truth) / np.linalg.norm(truth - perception.camera_offset_body))
+        a = d.position_body - perception.camera_offset_body
+        b = truth - perception.camera_offset_body
+        bearings.append(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+    recall = 1 - missed / N_POSES
+    errors, bearings = np.array(errors), np.array(bearings)
+    print(f"camera detector: recall {recall:.3f}, position error median {np.median(errors):.3%} "
+          f"p95 {np.percentile(errors, 95):.3%}, bearing median {np.median(bearings):.3f} deg")
+    assert recall >= 0.99
+    assert np.median(errors) <= 0.05
+    assert np.percentile(errors, 95) <= 0.10
+    assert np.median(bearings) <= 1.0
+
+
+def test_detector_reports_nothing_without_the_target(scene):
+    physics, perception = scene
+    # Behind the vehicle, and hidden behind the front wall (occluded).
+    for world in ([0.0, -8.0, -4.0], [0.0, 11.5, -4.0], [3.0, 12.0, -2.0]):
+        physics.set_target_position_world(np.array(world))
+        physics.forward()
+        d, _ = perception.detect()
+        assert d is None, world
+
+
+def test_half_visible_target_at_the_image_edge_is_detected(scene):
+    physics, perception = scene
+    det = perception.detector
+    hits = 0
+    for rng_m in np.linspace(1.5, 6.0, 10):
+        ray = det.ray_body(det.width - 0.5, det.height / 2)  # centre on the right edge
+        rel = perception.camera_offset_body + rng_m * ray / np.linalg.norm(ray)
+        physics.set_target_position_world(physics.position_world() + physics.rotation_world() @ rel)
+        physics.forward()
+        d, _ = perception.detect()
+        hits += d is not None
+    assert hits == 10
+
+
+def test_ground_truth_switch_gives_the_simulator_position():
+    physics = OdinPhysics.from_pool()
+    perception = Perception(physics, config=__import__("odin_mj.sensing", fromlist=["x"]).PerceptionConfig(ground_truth=True))
+    physics.set_target_position_world(physics.position_world() + np.array([0.5, 4.0, 0.3]))
+    physics.forward()
+    p = perception.sense()
+    np.testing.assert_allclose(p.target.error + [5, 0, 0], physics.target_position_body(), atol=1e-9)
+    assert p.target.visible and p.target.activation == 1.0

@@ -1,0 +1,58 @@
+"""The mission on the shipped weights: a short run, its outputs, and bad weights."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from odin_mj.cli import main
+from odin_mj.nql import WeightsError
+from odin_mj.render import read_mp4_frame_count
+from odin_mj.run_mission import OBSTACLE_WEIGHTS, TARGET_WEIGHTS, WEIGHTS_DIR, load_agent, run_mission
+
+METRIC_KEYS = {"coordinator", "seconds", "tracking_rmse_m", "target_visible_fraction",
+               "collisions", "min_clearance_m", "obstacle_activation_mean", "path_length_m",
+               "mean_jerk"}
+
+
+def test_short_mission_writes_valid_metrics(tmp_path):
+    metrics = run_mission(60.0, out=tmp_path, video=False, progress=False)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert METRIC_KEYS <= set(saved)
+    assert set(saved["tracking_rmse_m"]) == {"x", "y", "z"}
+    assert 0.0 <= saved["target_visible_fraction"] <= 1.0
+    assert np.isfinite(saved["min_clearance_m"])
+    assert saved == json.loads(json.dumps(metrics))
+    for name in ("fig12_errors.png", "fig13_paths3d.png", "fig14_top.png", "fig15_lateral.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+
+
+def test_mission_video_reads_back(tmp_path):
+    run_mission(4.0, out=tmp_path, video=True, progress=False, video_size=(320, 180))
+    frames, width, height = read_mp4_frame_count(tmp_path / "mission.mp4")
+    assert (frames, width, height) == (4, 320, 180)
+
+
+def test_mission_cli_runs_and_refuses_bad_arguments(tmp_path):
+    assert main(["mission", "--seconds", "3", "--no-video", "--out", str(tmp_path)]) == 0
+    for bad in (["mission", "--seconds", "-1"], ["mission", "--coordinator", "vote"],
+                ["mission", "--bogus"], ["mission", "--fail-thruster", "9"]):
+        with pytest.raises(SystemExit) as exc:
+            main(bad)
+        assert exc.value.code == 2
+
+
+def test_missing_truncated_or_mismatched_weights_fail_clearly(tmp_path):
+    with pytest.raises(WeightsError, match="not found"):
+        load_agent(tmp_path / "nowhere")
+    shutil.copy(WEIGHTS_DIR / TARGET_WEIGHTS, tmp_path / TARGET_WEIGHTS)
+    with pytest.raises(WeightsError):
+        load_agent(tmp_path)  # obstacle weights missing
+    data = (WEIGHTS_DIR / OBSTACLE_WEIGHTS).read_bytes()
+    (tmp_path / OBSTACLE_WEIGHTS).write_bytes(data[: len(data) // 2])
+    with pytest.raises(WeightsError):
+        load_agent(tmp_path)  # truncated
+    shutil.copy(WEIGHTS_DIR / TARGET_WEIGHTS, tmp_path / OBSTACLE_WEIGHTS)
+    with pytest.raises(WeightsError):
+        load_agent(tmp_path)  # a file of the other behavior
