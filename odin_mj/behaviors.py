@@ -288,7 +288,9 @@ class ObstacleAvoidanceBehavior(_PerDofBehavior):
         """Off-policy update of every learning DOF; ``reward`` (3,) defaults to Table I's critic
         on the new ``centre``. Returns the TD error per DOF (NaN for held DOFs)."""
         new_centre = _per_dof(centre, "centre")
-        rewards = obstacle_avoidance_rewards(new_centre) if reward is None else _per_dof(reward, "r")
+        rewards = (
+            obstacle_avoidance_rewards(new_centre) if reward is None else _per_dof(reward, "r")
+        )
         return self._learn(
             _per_dof(prev_centre, "centre")[:, None], applied_action, rewards, new_centre[:, None]
         )

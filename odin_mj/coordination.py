@@ -170,7 +170,7 @@ class SchemaCoordinator:
         if len(gains) != len(responses):
             raise ValueError(f"{len(gains)} gains for {len(responses)} responses")
         v = np.zeros(3)
-        for g, r in zip(gains, responses):
+        for g, r in zip(gains, responses, strict=True):
             v += g * r.activation * r.velocity
         a = max(r.activation for r in responses)
         if a <= 0.0:

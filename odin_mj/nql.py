@@ -14,9 +14,15 @@ larger than this 3-4-2-1 network's arithmetic (../shared/NOTES-mujoco.md, "Costs
 against each other.
 
 Improvements over the paper, each behind an ``NQLConfig`` switch and all off in
-``NQLConfig.paper()``: input scaling, a replayed database of recent samples (semi-online neural
-Q-learning, SONQL, the authors' later work), a target network (hard copies or Polyak), double Q,
-TD-error clipping and Adam instead of SGD.
+``NQLConfig.paper()``: input scaling, a replayed database of learning samples (semi-online
+neural Q-learning, SONQL, the authors' later work; oldest-first or nearest-sample replacement,
+one or more minibatches per step), a target network (hard copies or Polyak), double Q,
+advantage learning (a wider action gap), TD-error clipping, optimistic initial Q, tanh instead
+of logistic units, and Adam instead of SGD. training/standin_ablation.py measures them.
+
+Costs (µs, one core of the 2-core development machine, shared; ``benchmark()``): greedy()
+over 21 actions ≈ 15-20; update() ≈ 60-80 online (paper) and ≈ 100-120 with a 32-sample
+replay minibatch and Adam; the same online update through torch autograd + torch.optim ≈ 400.
 """
 
 from __future__ import annotations
@@ -162,7 +168,9 @@ class NQLConfig:
 
     def __post_init__(self) -> None:
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
-            raise ValueError(f"hidden must be a non-empty tuple of positive ints, got {self.hidden}")
+            raise ValueError(
+                f"hidden must be a non-empty tuple of positive ints, got {self.hidden}"
+            )
         if not self.input_range or any(r <= 0 for r in self.input_range):
             raise ValueError(f"input_range must be positive, got {self.input_range}")
         if self.n_actions < 3 or self.n_actions % 2 == 0:
@@ -184,7 +192,9 @@ class NQLConfig:
         if self.replay_size < 0 or self.replay_batch < 1 or self.updates_per_step < 1:
             raise ValueError("need replay_size >= 0, replay_batch >= 1, updates_per_step >= 1")
         if self.replay_replace not in ("fifo", "nearest"):
-            raise ValueError(f"replay_replace must be 'fifo' or 'nearest', got {self.replay_replace!r}")
+            raise ValueError(
+                f"replay_replace must be 'fifo' or 'nearest', got {self.replay_replace!r}"
+            )
 
     @property
     def n_state(self) -> int:
@@ -265,7 +275,9 @@ def init_ranges(config: NQLConfig) -> list[float]:
     second_moments += [h / 3.0 for h in config.hidden]
     hidden_rms = config.init_preactivation * (1.0 if config.activation == "logistic" else 0.5)
     targets = [hidden_rms] * len(config.hidden) + [1.0]
-    return [t * float(np.sqrt(3.0 / (m + 1.0))) for t, m in zip(targets, second_moments)]
+    return [
+        t * float(np.sqrt(3.0 / (m + 1.0))) for t, m in zip(targets, second_moments, strict=True)
+    ]
 
 
 def _sigmoid_(z: np.ndarray) -> np.ndarray:
@@ -463,7 +475,9 @@ class NeuralQLearner:
             offset += p.numel()
         self._flat = self._flat_tensor.numpy()
         self._params = _layer_views(self._flat, shapes)
-        for w, b, r in zip(self._params[0::2], self._params[1::2], init_ranges(config)):
+        for w, b, r in zip(
+            self._params[0::2], self._params[1::2], init_ranges(config), strict=True
+        ):
             w[...] = self.rng.uniform(-r, r, size=w.shape)
             b[...] = self.rng.uniform(-r, r, size=b.shape)
         self._params[-1] += config.init_q
@@ -766,9 +780,7 @@ def _copy_into(dest: np.ndarray, src: Any) -> None:
     dest[...] = arr
 
 
-def benchmark(
-    config: NQLConfig | None = None, n: int = 2000, seed: int = 0
-) -> dict[str, float]:
+def benchmark(config: NQLConfig | None = None, n: int = 2000, seed: int = 0) -> dict[str, float]:
     """Microseconds per ``greedy()``, per ``act()`` and per ``update()`` on this machine.
 
     Also times the same update through torch autograd + ``torch.optim.SGD`` for comparison.
@@ -790,7 +802,9 @@ def benchmark(
     result = {
         "greedy_us": timed(lambda i: learner.greedy(states[i])),
         "act_us": timed(lambda i: learner.act(states[i])),
-        "update_us": timed(lambda i: learner.update(states[i], actions[i], rewards[i], states[i + 1])),
+        "update_us": timed(
+            lambda i: learner.update(states[i], actions[i], rewards[i], states[i + 1])
+        ),
     }
 
     net = _build_network(config.n_state, config.hidden, config.activation)

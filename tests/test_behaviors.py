@@ -73,8 +73,14 @@ def test_target_following_activation_is_visibility() -> None:
 
 @pytest.mark.parametrize(
     ("dist", "proximity", "table"),
-    [(0.0, 1.0, 0.0), (1.0, 1.0, 1 / 3), (2.5, 0.5, 2.5 / 3), (3.0, 1 / 3, 1.0), (4.0, 0.0, 1.0),
-     (5.0, 0.0, 1.0)],
+    [
+        (0.0, 1.0, 0.0),
+        (1.0, 1.0, 1 / 3),
+        (2.5, 0.5, 2.5 / 3),
+        (3.0, 1 / 3, 1.0),
+        (4.0, 0.0, 1.0),
+        (5.0, 0.0, 1.0),
+    ],
 )
 def test_obstacle_activation_rules(dist: float, proximity: float, table: float) -> None:
     assert obstacle_avoidance_activation(dist) == pytest.approx(proximity)
@@ -131,7 +137,7 @@ def test_behavior_checkpoint_round_trip(tmp_path: Path) -> None:
     loaded, meta = TargetFollowingBehavior.load(path, expected_config=NQLConfig.sonql())
     assert meta == {"reward": 955.0} and loaded.dofs == (0, 1, 2) and loaded.seed == 4
     for d in range(3):
-        for a, b in zip(behavior.learners[d].weights(), loaded.learners[d].weights()):
+        for a, b in zip(behavior.learners[d].weights(), loaded.learners[d].weights(), strict=True):
             np.testing.assert_array_equal(a, b)
     e, v = np.array([1.0, -1.0, 0.5]), np.zeros(3)
     np.testing.assert_array_equal(

@@ -46,7 +46,7 @@ def train(learner: NeuralQLearner, transitions: list) -> None:
 
 
 def assert_same_learner(a: NeuralQLearner, b: NeuralQLearner) -> None:
-    for wa, wb in zip(a.weights(), b.weights()):
+    for wa, wb in zip(a.weights(), b.weights(), strict=True):
         np.testing.assert_array_equal(wa, wb)
     assert a.rng.bit_generator.state == b.rng.bit_generator.state
     assert a.n_updates == b.n_updates
@@ -97,7 +97,11 @@ def test_numpy_mirror_matches_torch_module(cfg: NQLConfig) -> None:
     q_torch = learner.q_torch(states, torch.tensor(learner.actions))
     np.testing.assert_allclose(learner.q_values(state), q_torch.numpy(), rtol=1e-12, atol=1e-12)
     assert learner.q(state, 0.37) == pytest.approx(
-        float(learner.q_torch(torch.tensor(state[None, :]), torch.tensor([0.37], dtype=torch.float64))[0]),
+        float(
+            learner.q_torch(
+                torch.tensor(state[None, :]), torch.tensor([0.37], dtype=torch.float64)
+            )[0]
+        ),
         abs=1e-12,
     )
 
@@ -119,7 +123,7 @@ def test_update_is_one_sgd_step_on_half_squared_td_error() -> None:
     (0.5 * (target - q) ** 2).backward()
     td = learner.update(s, a, r, s2)
     assert td == pytest.approx(float(target - q.detach()))
-    for p, ref in zip(learner.weights(), reference):
+    for p, ref in zip(learner.weights(), reference, strict=True):
         np.testing.assert_allclose(p, (ref - PAPER.alpha * ref.grad).detach().numpy(), atol=1e-13)
 
 
