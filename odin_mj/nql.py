@@ -20,9 +20,11 @@ one or more minibatches per step), a target network (hard copies or Polyak), dou
 advantage learning (a wider action gap), TD-error clipping, optimistic initial Q, tanh instead
 of logistic units, and Adam instead of SGD. training/standin_ablation.py measures them.
 
-Costs (µs, one core of the 2-core development machine, shared; ``benchmark()``): greedy()
-over 21 actions ≈ 15-20; update() ≈ 60-80 online (paper) and ≈ 100-120 with a 32-sample
-replay minibatch and Adam; the same online update through torch autograd + torch.optim ≈ 400.
+Costs (µs, one core of the shared 2-core development machine, ``benchmark()``; the spread is
+the machine's load over one afternoon): greedy() over 21 actions 15-29; update() 62-122 online
+(paper), 200-240 with one 32-sample prioritised minibatch and Adam, 870-930 with the 4 of
+``NQLConfig.sonql()``; the same online update through torch autograd + torch.optim 400-760 in
+the same runs.
 """
 
 from __future__ import annotations
@@ -130,6 +132,13 @@ class NQLConfig:
     covering every region visited instead of only the last ``replay_size`` iterations (the
     SONQL idea of keeping a representative database)."""
 
+    replay_priority: float = 0.0
+    """Prioritised replay exponent (Schaul et al. 2016): samples are drawn with probability
+    proportional to (|TD| + 0.01)^replay_priority (a new sample: the highest stored priority,
+    at least 1), without importance weights. Rare
+    informative samples (the few periods with the target in view while the database fills with
+    a lost target's) are then replayed far more often. 0: uniform sampling."""
+
     replay_batch: int = 32
     """Samples per update when replay is on: the newest sample plus ``replay_batch - 1`` drawn
     uniformly from the database with the learner's generator."""
@@ -191,6 +200,8 @@ class NQLConfig:
             raise ValueError(f"action_gap must lie in [0, 1), got {self.action_gap}")
         if self.replay_size < 0 or self.replay_batch < 1 or self.updates_per_step < 1:
             raise ValueError("need replay_size >= 0, replay_batch >= 1, updates_per_step >= 1")
+        if self.replay_priority < 0:
+            raise ValueError(f"replay_priority must be >= 0, got {self.replay_priority}")
         if self.replay_replace not in ("fifo", "nearest"):
             raise ValueError(
                 f"replay_replace must be 'fifo' or 'nearest', got {self.replay_replace!r}"
@@ -213,15 +224,23 @@ class NQLConfig:
 
     @classmethod
     def sonql(cls, behavior: str = "target_following", **overrides: Any) -> NQLConfig:
-        """The improved learner on the paper's small networks: best measured on the stand-in.
+        """The improved learner on the paper's small networks: the best measured on the stand-in.
 
-        Input scaling, a 2000-sample SONQL database replayed in minibatches of 32, a target
-        network copied every 100 updates and Adam at 0.003 (runs/standin_ablation/).
+        Input scaling; a SONQL database of 10000 samples (a whole 10-episode trial) replayed
+        with priorities (exponent 0.6) in 4 minibatches of 32 per step; a target network copied
+        every 100 updates; Adam at 0.003 (runs/standin_ablation/results.md, row
+        "db10000-per-x4": 6 of 13 trials >= 900 at episode 10, mean 415; the paper's recipe:
+        1 of 13, mean -696). It does not reach the paper's Fig. 11 (most trials >= 900 from
+        episode 5): see training/standin_ablation.py. The 4 minibatches make ``update()`` about
+        5 times dearer; ``updates_per_step=1`` restores the per-period budget at some cost in
+        learning ("db10000-per").
         """
         improved = dict(
             input_scaling=True,
-            replay_size=2000,
+            replay_size=10000,
             replay_batch=32,
+            replay_priority=0.6,
+            updates_per_step=4,
             target_period=100,
             optimizer="adam",
             learning_rate=0.003,
@@ -371,13 +390,18 @@ class _Replay:
     actions: np.ndarray
     rewards: np.ndarray
     next_states: np.ndarray
+    priorities: np.ndarray
     count: int = 0
     head: int = 0
 
     @classmethod
     def empty(cls, size: int, n_state: int) -> _Replay:
         return cls(
-            np.zeros((size, n_state)), np.zeros(size), np.zeros(size), np.zeros((size, n_state))
+            np.zeros((size, n_state)),
+            np.zeros(size),
+            np.zeros(size),
+            np.zeros((size, n_state)),
+            np.zeros(size),
         )
 
     def push(self, s: np.ndarray, a: float, r: float, s2: np.ndarray, nearest: bool) -> int:
@@ -394,6 +418,8 @@ class _Replay:
             dist += da * da
             i = int(np.argmin(dist))
         self.states[i], self.actions[i], self.rewards[i], self.next_states[i] = s, a, r, s2
+        # A new sample gets the highest stored priority (at least 1): it is replayed soon.
+        self.priorities[i] = max(float(self.priorities[: self.count].max()), 1.0)
         return i
 
 
@@ -593,7 +619,7 @@ class NeuralQLearner:
         s2 = self._scaled(next_state)
         a = min(max(float(action), -1.0), 1.0)
         if self._replay is None:
-            return self._learn(np.append(s, a)[None, :], float(reward), s2[None, :])
+            return float(self._learn(np.append(s, a)[None, :], float(reward), s2[None, :])[0])
         rep = self._replay
         newest = rep.push(s, a, float(reward), s2, cfg.replay_replace == "nearest")
         td = 0.0
@@ -601,16 +627,28 @@ class NeuralQLearner:
             # The first minibatch always holds the newest sample, so every transition is
             # learnt at least once even before the database has filled.
             n_random = cfg.replay_batch - 1 if k == 0 else cfg.replay_batch
-            idx = self.rng.integers(rep.count, size=n_random)
+            if cfg.replay_priority:
+                # priorities are stored already raised to the exponent: one cumsum per draw
+                weights = np.cumsum(rep.priorities[: rep.count])
+                idx = np.searchsorted(weights, self.rng.random(n_random) * weights[-1])
+                idx = np.minimum(idx, rep.count - 1)
+            else:
+                idx = self.rng.integers(rep.count, size=n_random)
             if k == 0:
                 idx = np.append(newest, idx)
             x = np.column_stack([rep.states[idx], rep.actions[idx]])
             td_k = self._learn(x, rep.rewards[idx], rep.next_states[idx])
-            td = td_k if k == 0 else td
+            if cfg.replay_priority:
+                new = (np.abs(td_k) + 0.01) ** cfg.replay_priority
+                rep.priorities[idx] = new
+            if k == 0:
+                td = float(td_k[0])
         return td
 
-    def _learn(self, x: np.ndarray, rewards: np.ndarray | float, next_states: np.ndarray) -> float:
-        """One gradient step on a batch of (scaled state, action) inputs x; returns TD of row 0."""
+    def _learn(
+        self, x: np.ndarray, rewards: np.ndarray | float, next_states: np.ndarray
+    ) -> np.ndarray:
+        """One gradient step on a batch of (scaled state, action) inputs x; returns the TDs."""
         cfg = self.config
         q_next = self._q_all(next_states, target=True)
         if cfg.double_q:
@@ -636,7 +674,7 @@ class NeuralQLearner:
         self._step()
         self.n_updates += 1
         self._update_target()
-        return float(td[0])
+        return td
 
     def _gradients(self, acts: list[np.ndarray], td: np.ndarray) -> None:
         """Gradients of mean(0.5 * TD^2) by backpropagation, written into ``_grad_flat``."""
@@ -710,6 +748,7 @@ class NeuralQLearner:
                 "actions": t(r.actions.copy()),
                 "rewards": t(r.rewards.copy()),
                 "next_states": t(r.next_states.copy()),
+                "priorities": t(r.priorities.copy()),
                 "count": r.count,
                 "head": r.head,
             }
@@ -751,6 +790,10 @@ class NeuralQLearner:
                 for name in ("states", "actions", "rewards", "next_states"):
                     _copy_into(getattr(rep, name), saved[name])
                 rep.count, rep.head = int(saved["count"]), int(saved["head"])
+                if "priorities" in saved:
+                    _copy_into(rep.priorities, saved["priorities"])
+                else:  # checkpoints written before prioritised replay existed
+                    rep.priorities[: rep.count] = 1.0
         except (KeyError, RuntimeError, ValueError, TypeError) as exc:
             raise WeightsError(f"{source}: weights do not match the architecture ({exc})") from exc
         return learner

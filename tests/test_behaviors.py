@@ -100,23 +100,29 @@ def test_target_following_response_is_normalised_and_held_dofs_stay_zero() -> No
     assert np.isfinite(td[0]) and np.isnan(td[1:]).all()
 
 
-@pytest.mark.slow  # fails with the current sonql preset (greedy(-2.5) = +0.6): open, see notes
 def test_target_following_learns_off_policy_from_applied_action() -> None:
-    """Watching a PD controller drive the stand-in, the x learner learns to act like it: after
-    training, its greedy action pushes toward the target wherever the error is large."""
-    cfg = NQLConfig.sonql(replay_replace="nearest", epsilon=0.0)
+    """Watching a PD controller drive the stand-in, the x learner learns to act like it: its
+    greedy action then pushes toward the desired distance and tracks the target.
+
+    The net here is 16-16: with the paper's 3-4-2-1 the same data gives a good greedy policy
+    for only 2 of 5 seeds (the others collapse to one action; runs/standin_ablation/ shows the
+    same limit when learning on-line), which would make this a test of luck, not of the
+    off-policy plumbing."""
+    cfg = NQLConfig.sonql(hidden=(16, 16))
     behavior = TargetFollowingBehavior(cfg, seed=1, dofs=(0,))
-    env = TargetFollowing1D(StandinConfig(on_lost="reset"), seed=2)
+    env = TargetFollowing1D(StandinConfig(), seed=2)
     rng = np.random.default_rng(3)
     obs = env.reset()
-    for _ in range(2500):
-        # The applied command is the controller's (with exploration), not the behavior's.
+    for _ in range(1500):
+        # The applied command is the controller's (half the time random), never the behavior's.
         a = proportional_policy(obs) if rng.random() > 0.5 else float(rng.uniform(-1, 1))
         nxt, _, lost = env.step(a)
         behavior.learn([obs[0], 0, 0], [obs[1], 0, 0], [a, 0, 0], [nxt[0], 0, 0], [nxt[1], 0, 0])
         obs = env.next_observation(nxt, lost)
     learner = behavior.learners[0]
-    assert learner.greedy([2.5, 0.0]) > 0.0 and learner.greedy([-2.5, 0.0]) < 0.0
+    for e in (-2.0, -1.0, 1.0, 2.0):
+        assert np.sign(learner.greedy([e, 0.0])) == np.sign(e)
+    assert run_policy(learner.greedy, StandinConfig(), seed=9, episodes=1)[0] > 900
 
 
 def test_obstacle_avoidance_response_and_learning_shapes() -> None:
@@ -181,3 +187,20 @@ def test_standin_vehicle_lag_is_first_order() -> None:
 def test_proportional_policy_reference_scores_high_with_exploration() -> None:
     totals = run_policy(proportional_policy, StandinConfig(), seed=0, episodes=2)
     assert min(totals) > 900
+
+
+def test_standin_lost_transition_is_learnt_as_it_happened_then_reset() -> None:
+    env = TargetFollowing1D(StandinConfig(on_lost="reset"), seed=0)
+    env.target_velocity, env._segment_left = 0.2, 1e9
+    lost, obs, reward = False, None, None
+    for _ in range(100):  # the vehicle backs away at full speed until the target is lost
+        obs, reward, lost = env.step(-1.0)
+        if lost:
+            break
+    assert lost and obs[0] == 3.0 and reward == -1.0
+    np.testing.assert_array_equal(env.next_observation(obs, lost), [0.0, env.observation()[1]])
+    clamp = TargetFollowing1D(StandinConfig(on_lost="clamp"), seed=0)
+    clamp.target_velocity, clamp._segment_left = 0.2, 1e9
+    for _ in range(100):
+        clamp.step(-1.0)
+    assert clamp.error == 3.0

@@ -23,6 +23,23 @@ torch.set_num_threads(1)
 
 PAPER = NQLConfig.paper()
 SONQL = NQLConfig.sonql()
+# Every switch on at once, so checkpoints and determinism cover all the learner's state.
+EVERYTHING = NQLConfig.paper(
+    activation="tanh",
+    input_scaling=True,
+    replay_size=64,
+    replay_replace="nearest",
+    replay_priority=0.6,
+    updates_per_step=2,
+    target_tau=0.05,
+    double_q=True,
+    action_gap=0.3,
+    td_clip=2.0,
+    optimizer="adam",
+    learning_rate=0.003,
+)
+CONFIGS = [PAPER, SONQL, EVERYTHING]
+IDS = ["paper", "sonql", "everything"]
 
 
 def random_transitions(n: int, seed: int = 1) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
@@ -65,7 +82,7 @@ def test_paper_presets_match_tables() -> None:
 
 
 def test_config_dict_round_trip() -> None:
-    for cfg in (PAPER, SONQL, NQLConfig.paper("obstacle_avoidance")):
+    for cfg in (*CONFIGS, NQLConfig.paper("obstacle_avoidance")):
         assert NQLConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ValueError, match="unknown"):
         NQLConfig.from_dict({**PAPER.to_dict(), "momentum": 0.9})
@@ -88,7 +105,7 @@ def test_initial_preactivations_sit_between_linear_and_saturated_zones() -> None
 
 
 # -- arithmetic ------------------------------------------------------------------------------
-@pytest.mark.parametrize("cfg", [PAPER, SONQL], ids=["paper", "sonql"])
+@pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
 def test_numpy_mirror_matches_torch_module(cfg: NQLConfig) -> None:
     learner = NeuralQLearner(2, cfg, seed=3)
     train(learner, random_transitions(50))
@@ -146,15 +163,16 @@ def test_epsilon_greedy_explores_at_rate_epsilon() -> None:
 
 
 # -- learning --------------------------------------------------------------------------------
-@pytest.mark.parametrize("cfg_name", ["paper", "sonql"])
-def test_learns_to_push_point_mass_toward_zero(cfg_name: str) -> None:
+@pytest.mark.parametrize(("cfg_name", "n_updates"), [("paper", 6000), ("sonql", 1500)])
+def test_learns_to_push_point_mass_toward_zero(cfg_name: str, n_updates: int) -> None:
     """1-D point mass x' = x + 0.25 a, reward +1 within 0.2 of 0, -1 beyond 0.7: the optimal
-    greedy action has the opposite sign of x wherever |x| >= 0.3."""
+    greedy action has the opposite sign of x wherever |x| >= 0.3. Transitions are sampled
+    uniformly (exploring starts), so only the learner is under test."""
     base = dict(input_range=(1.0,), hidden=(4, 2))
     cfg = getattr(NQLConfig, cfg_name)(**base)
     learner = NeuralQLearner(1, cfg, seed=0)
     rng = np.random.default_rng(0)
-    for _ in range(6000):
+    for _ in range(n_updates):
         x = rng.uniform(-1.0, 1.0)
         a = float(rng.choice(learner.actions))
         x2 = float(np.clip(x + 0.25 * a, -1.0, 1.0))
@@ -165,7 +183,7 @@ def test_learns_to_push_point_mass_toward_zero(cfg_name: str) -> None:
 
 
 # -- determinism and checkpoints -------------------------------------------------------------
-@pytest.mark.parametrize("cfg", [PAPER, SONQL], ids=["paper", "sonql"])
+@pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
 def test_same_seed_gives_identical_weights(cfg: NQLConfig) -> None:
     data = random_transitions(200)
     a, b, c = NeuralQLearner(2, cfg, 7), NeuralQLearner(2, cfg, 7), NeuralQLearner(2, cfg, 8)
@@ -176,7 +194,7 @@ def test_same_seed_gives_identical_weights(cfg: NQLConfig) -> None:
     assert not np.array_equal(a.weights()[0], c.weights()[0])
 
 
-@pytest.mark.parametrize("cfg", [PAPER, SONQL], ids=["paper", "sonql"])
+@pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
 def test_resume_from_checkpoint_equals_uninterrupted_run(cfg: NQLConfig, tmp_path: Path) -> None:
     data = random_transitions(300)
     straight = NeuralQLearner(2, cfg, 9)

@@ -86,6 +86,22 @@ CASES = [
         "+db10000, advantage learning 0.5, 4 minibatches per step",
         {**BIG_DB, "action_gap": 0.5, "updates_per_step": 4},
     ),
+    Case("db10000-per", "+db10000, prioritised replay 0.6", {**BIG_DB, "replay_priority": 0.6}),
+    Case(
+        "db10000-per-tdclip",
+        "+db10000, prioritised replay 0.6, TD clipped at 1",
+        {**BIG_DB, "replay_priority": 0.6, "td_clip": 1.0},
+    ),
+    Case(
+        "db10000-per-x4",
+        "+db10000, prioritised replay 0.6, 4 minibatches per step",
+        {**BIG_DB, "replay_priority": 0.6, "updates_per_step": 4},
+    ),
+    Case(
+        "db10000-per-x4-gap0.5",
+        "+db10000, prioritised replay 0.6, 4 minibatches per step, advantage learning 0.5",
+        {**BIG_DB, "replay_priority": 0.6, "updates_per_step": 4, "action_gap": 0.5},
+    ),
     Case("paper-clamp", "paper, error clamped at 3 m when lost", {}, {**ABS, "on_lost": "clamp"}),
     Case("db10000-clamp", "+db10000, error clamped at 3 m when lost", BIG_DB, {"on_lost": "clamp"}),
     Case(
@@ -129,6 +145,12 @@ def markdown(results: list[dict[str, Any]], trials: int, episodes: int) -> str:
         f"Cells e1..e{episodes}: trials with accumulated reward >= 900 in that episode "
         f"(of {trials}). Exploration epsilon = 0.2 throughout, as while learning.",
         "",
+        "Stand-in (odin_mj/standin.py) unless a row says otherwise: target speed piecewise "
+        "constant over 10-40 s segments in [-0.2, 0.2] m/s, vehicle velocity lag 1.5 s, "
+        "relative velocity input, every episode starts at e = 0, nothing reset when the "
+        "target leaves the 3 m range (on_lost = none). All learner rows but ref-32x32 use "
+        "the paper's 3-4-2-1 network. `NQLConfig.sonql()` is the row db10000-per-x4.",
+        "",
         f"| configuration | {head} | mean e5 | mean e{episodes} | wall s | what |",
         "|---" * (episodes + 5) + "|",
     ]
@@ -149,28 +171,46 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", help="case names to run (default: all)")
     parser.add_argument("--time-one", metavar="CASE", help="time one trial of CASE and exit")
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument(
+        "--render", action="store_true", help="only rewrite results.md from results.json"
+    )
+    parser.add_argument(
+        "--append", action="store_true", help="add to / replace rows of an existing results.json"
+    )
     args = parser.parse_args()
     by_name = {c.name: c for c in CASES}
     if args.time_one:
         res = run_case(by_name[args.time_one], 1, args.episodes)
         print(f"{args.time_one}: {res['wall_s']} s per trial, rewards {res['rewards'][0]}")
         return
+    if args.render:
+        old = json.loads((args.out / "results.json").read_text())
+        text = markdown(old["results"], old["trials"], old["episodes"])
+        (args.out / "results.md").write_text(text)
+        return
     cases = [by_name[n] for n in args.only] if args.only else CASES
     args.out.mkdir(parents=True, exist_ok=True)
     results: list[dict[str, Any]] = []
+    previous_wall = 0.0
+    if args.append and (args.out / "results.json").exists():
+        old = json.loads((args.out / "results.json").read_text())
+        results = [r for r in old["results"] if r["name"] not in {c.name for c in cases}]
+        previous_wall = old["total_wall_s"]
+    order = {c.name: i for i, c in enumerate(CASES)}
     started = time.perf_counter()
     for case in tqdm(cases, desc="ablation"):
-        results.append(run_case(case, args.trials, args.episodes))
+        last = run_case(case, args.trials, args.episodes)
+        results.append(last)
+        results.sort(key=lambda r: order.get(r["name"], len(order)))
         summary = {
             "trials": args.trials,
             "episodes": args.episodes,
             "threshold": THRESHOLD,
-            "total_wall_s": round(time.perf_counter() - started, 1),
+            "total_wall_s": round(previous_wall + time.perf_counter() - started, 1),
             "results": results,
         }
         (args.out / "results.json").write_text(json.dumps(summary, indent=1))
         (args.out / "results.md").write_text(markdown(results, args.trials, args.episodes))
-        last = results[-1]
         tqdm.write(
             f"{last['name']}: >=900 {last['trials_ge_900']} mean e10 {last['mean'][-1]:.0f} "
             f"({last['wall_s']:.0f} s)"
