@@ -275,8 +275,19 @@ class ObstacleAvoidanceBehavior(_PerDofBehavior):
 
     def respond(self, centre: Any, activation: float, explore: bool = False) -> BehaviorResponse:
         """Response for the obstacles' gravity centre (3,), m (+4 m where nothing is seen);
-        ``activation`` from perception (see ``obstacle_avoidance_activation``)."""
-        return self._respond(_per_dof(centre, "centre")[:, None], activation, explore)
+        ``activation`` from perception (see ``obstacle_avoidance_activation``).
+
+        A DOF along which nothing is perceived (|centre| >= 4 m, Table I's "no obstacle")
+        proposes no motion: every action scores +1 there, so its greedy action is arbitrary,
+        and through the coordinator it would push the vehicle for no reason. The paper is
+        silent; this is our rule (training explores with the raw policy, ``explore=True``).
+        """
+        centre = _per_dof(centre, "centre")
+        response = self._respond(centre[:, None], activation, explore)
+        if explore:
+            return response
+        seen = np.abs(centre) < _SONAR_RANGE
+        return BehaviorResponse(response.velocity * seen, response.activation)
 
     def learn(
         self,

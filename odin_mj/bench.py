@@ -34,7 +34,7 @@ def bench_physics(n_steps: int = 20000) -> dict:
     so the ratio is taken against a bare loop that does the same work (sensors disabled);
     the bare loop with every sensor on every step is reported beside it."""
     physics = OdinPhysics.from_pool()
-    model, data = physics.model.ptr, physics.data.ptr
+    model = physics.model.ptr
     bare_data = mujoco.MjData(model)
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, names.NEUTRAL_KEY)
     substeps = 10  # one 20 Hz control period at 200 Hz
@@ -156,11 +156,62 @@ def bench_closed_loop(seconds: int = 30) -> dict:
 
     metrics = run_mission(float(seconds), out=None, video=False, progress=False)
     physics = bench_physics(n_steps=2000)
-    bare_per_s = physics["bare_mj_step_us"] * 1e-6 * 200
+    steps_per_s = 200  # 5 ms timestep
     loop_per_s = metrics["wall_time_s"] / seconds
-    return {"closed_loop_ms_per_sim_s": 1e3 * loop_per_s,
-            "closed_loop_cost_ratio": loop_per_s / bare_per_s}
+    # "Bare physics" is plain MuJoCo stepping the model as shipped, which evaluates every
+    # sensor (the 72 sonar rays) each step; the ratio against a sensor-free bare loop is
+    # reported beside it, since our loop evaluates the sensors once per period.
+    bare_per_s = physics["bare_mj_step_all_sensors_us"] * 1e-6 * steps_per_s
+    sensorless_per_s = physics["bare_mj_step_us"] * 1e-6 * steps_per_s
+    return {
+        "closed_loop_ms_per_sim_s": 1e3 * loop_per_s,
+        "closed_loop_cost_ratio": loop_per_s / bare_per_s,
+        "closed_loop_cost_ratio_vs_sensorless_physics": loop_per_s / sensorless_per_s,
+    }
 
 
 BENCHES += [bench_perception, bench_closed_loop]
 _QUICK.update(bench_perception={"n": 5}, bench_closed_loop={"seconds": 3})
+
+
+def bench_training(iterations: int = 200) -> dict:
+    """Training iterations per second (target following x, camera in the loop) and where the
+    time goes: physics (mj_step), low-level control, rendering, detection, learning."""
+    from odin_mj import training
+
+    cfg = training.TrainConfig(iterations=iterations)
+    sim = training._make_sim(cfg, 0)
+    behavior = training._new_behavior(cfg, 0)
+    spent = dict.fromkeys(("physics", "rendering", "detection", "learning"), 0.0)
+
+    def timed(obj, name: str, key: str) -> None:  # noqa: ANN001
+        inner = getattr(obj, name)
+
+        def wrapper(*args, **kwargs):  # noqa: ANN002, ANN003
+            t0 = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent[key] += time.perf_counter() - t0
+
+        setattr(obj, name, wrapper)
+
+    timed(sim.physics, "step_physics", "physics")
+    timed(sim.perception, "render", "rendering")
+    timed(sim.perception.detector, "detect", "detection")
+    timed(behavior, "learn", "learning")
+    timed(behavior, "respond", "learning")
+    t0 = time.perf_counter()
+    training.run_episode(cfg, sim, behavior, np.random.default_rng(0))
+    total = time.perf_counter() - t0
+    sim.close()
+    out = {"train_iterations_per_s": iterations / total}
+    for key, value in spent.items():
+        out[f"train_share_{key}"] = value / total
+    out["train_share_control_and_other"] = 1.0 - sum(spent.values()) / total
+    out["learning_over_physics"] = spent["learning"] / spent["physics"]
+    return out
+
+
+BENCHES.append(bench_training)
+_QUICK["bench_training"] = {"iterations": 5}

@@ -45,10 +45,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=_positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
-    p.add_argument("--learner", choices=["sonql", "paper"], default="sonql")
-    p.add_argument("--ground-truth", action="store_true",
-                   help="target position from the simulator instead of the camera")
-    p.add_argument("--out", default=None, help="output folder (default runs/train/<behavior>-<dof>)")
+    p.add_argument("--learner", choices=["sonql-wide", "sonql", "paper"], default="sonql-wide")
+    p.add_argument(
+        "--ground-truth",
+        action="store_true",
+        help="target position from the simulator instead of the camera",
+    )
+    p.add_argument(
+        "--out", default=None, help="output folder (default runs/train/<behavior>-<dof>)"
+    )
 
     p = sub.add_parser("mission", help="the target-following mission on the learnt weights")
     _mission_args(p)
@@ -75,17 +80,35 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _mission_args(p: argparse.ArgumentParser, coordinator: bool = True) -> None:
     if coordinator:
-        p.add_argument("--coordinator", choices=["hybrid", "subsumption", "schema"],
-                       default="hybrid")
-    p.add_argument("--target-path", default="default",
-                   help="'default', 'holdout' or a CSV of waypoints t,x,y,z")
+        p.add_argument(
+            "--coordinator", choices=["hybrid", "subsumption", "schema"], default="hybrid"
+        )
+    p.add_argument(
+        "--target-path",
+        default="default",
+        help="'default', 'holdout' or a CSV of waypoints t,x,y,z",
+    )
     p.add_argument("--weights", default=None, help="folder of learnt weights (default: shipped)")
-    p.add_argument("--fail-thruster", type=int, choices=range(1, 9), metavar="1..8",
-                   help="fault: this thruster delivers nothing")
-    p.add_argument("--sonar-dropout", type=float, default=0.0,
-                   help="fault: probability that a sonar reads no return")
-    p.add_argument("--lose-target", type=float, default=None, metavar="T",
-                   help="fault: the camera loses the target for 20 s from time T")
+    p.add_argument(
+        "--fail-thruster",
+        type=int,
+        choices=range(1, 9),
+        metavar="1..8",
+        help="fault: this thruster delivers nothing",
+    )
+    p.add_argument(
+        "--sonar-dropout",
+        type=float,
+        default=0.0,
+        help="fault: probability that a sonar reads no return",
+    )
+    p.add_argument(
+        "--lose-target",
+        type=float,
+        default=None,
+        metavar="T",
+        help="fault: the camera loses the target for 20 s from time T",
+    )
 
 
 def _mission_config(args: argparse.Namespace):
@@ -113,13 +136,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "train":
         from odin_mj.training import TrainConfig, train
 
-        cfg = TrainConfig(args.behavior, args.dof, args.trials, args.episodes, args.iterations,
-                          args.seed, args.learner, args.ground_truth)
+        cfg = TrainConfig(
+            args.behavior,
+            args.dof,
+            args.trials,
+            args.episodes,
+            args.iterations,
+            args.seed,
+            args.learner,
+            args.ground_truth,
+        )
         out = args.out or f"runs/train/{args.behavior}-{args.dof}"
         result = train(cfg, out, args.workers)
         finals = [t["episode_rewards"][-1] for t in result["trials"]]
-        print(f"wrote {out}/convergence.json: {len(finals)} trials, last-episode reward "
-              f"mean {sum(finals) / len(finals):.1f}, wall time {result['wall_time_s']:.0f} s")
+        print(
+            f"wrote {out}/convergence.json: {len(finals)} trials, last-episode reward "
+            f"mean {sum(finals) / len(finals):.1f}, wall time {result['wall_time_s']:.0f} s"
+        )
         return 0
     if args.command in ("mission", "compare"):
         from odin_mj.run_mission import WEIGHTS_DIR, run_mission
@@ -127,11 +160,21 @@ def main(argv: list[str] | None = None) -> int:
         weights = args.weights or WEIGHTS_DIR
         config = _mission_config(args)
         if args.command == "mission":
-            metrics = run_mission(args.seconds, args.coordinator, args.seed, args.target_path,
-                                  weights, args.out, not args.no_video, config)
+            metrics = run_mission(
+                args.seconds,
+                args.coordinator,
+                args.seed,
+                args.target_path,
+                weights,
+                args.out,
+                not args.no_video,
+                config,
+            )
             print(json.dumps({k: v for k, v in metrics.items() if k != "config"}))
-            print(f"wrote {args.out}/metrics.json, fig12-15 PNGs"
-                  + ("" if args.no_video else " and mission.mp4"))
+            print(
+                f"wrote {args.out}/metrics.json, fig12-15 PNGs"
+                + ("" if args.no_video else " and mission.mp4")
+            )
             return 0
         from odin_mj.compare import compare
 

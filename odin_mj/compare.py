@@ -9,14 +9,24 @@ import numpy as np
 
 from odin_mj.coordination import COORDINATORS
 
-_KEYS = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse_z", "target_visible_fraction",
-         "collisions", "min_clearance_m", "obstacle_activation_mean", "path_length_m",
-         "mean_jerk")
+_KEYS = (
+    "tracking_rmse_x",
+    "tracking_rmse_y",
+    "tracking_rmse_z",
+    "target_visible_fraction",
+    "collisions",
+    "min_clearance_m",
+    "obstacle_activation_mean",
+    "path_length_m",
+    "mean_jerk",
+)
 
 
 def _flat(m: dict) -> dict:
-    return {**{f"tracking_rmse_{k}": v for k, v in m["tracking_rmse_m"].items()},
-            **{k: m[k] for k in _KEYS if k in m}}
+    return {
+        **{f"tracking_rmse_{k}": v for k, v in m["tracking_rmse_m"].items()},
+        **{k: m[k] for k in _KEYS if k in m},
+    }
 
 
 def compare(seconds: float, seeds: int, target_path: str, weights, out, config) -> str:  # noqa: ANN001
@@ -31,17 +41,34 @@ def compare(seconds: float, seeds: int, target_path: str, weights, out, config) 
             _flat(run_mission(seconds, name, seed, target_path, weights, None, False, config))
             for seed in range(seeds)
         ]
-    summary = {name: {k: {"mean": float(np.mean([r[k] for r in rs])),
-                          "std": float(np.std([r[k] for r in rs]))} for k in _KEYS}
-               for name, rs in runs.items()}
-    (out / "compare.json").write_text(json.dumps({"seconds": seconds, "seeds": seeds,
-                                                  "target_path": target_path, "runs": runs,
-                                                  "summary": summary}, indent=1))
+    summary = {
+        name: {
+            k: {
+                "mean": float(np.mean([r[k] for r in rs])),
+                "std": float(np.std([r[k] for r in rs])),
+            }
+            for k in _KEYS
+        }
+        for name, rs in runs.items()
+    }
+    (out / "compare.json").write_text(
+        json.dumps(
+            {
+                "seconds": seconds,
+                "seeds": seeds,
+                "target_path": target_path,
+                "runs": runs,
+                "summary": summary,
+            },
+            indent=1,
+        )
+    )
     lines = ["| metric | " + " | ".join(runs) + " |", "|---" * (len(runs) + 1) + "|"]
     for k in _KEYS:
         cells = [f"{summary[n][k]['mean']:.3g} ± {summary[n][k]['std']:.2g}" for n in runs]
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     (out / "compare.md").write_text(
-        f"# Coordinators, {seeds} seeds x {seconds:.0f} s, path {target_path}\n\n{table}\n")
+        f"# Coordinators, {seeds} seeds x {seconds:.0f} s, path {target_path}\n\n{table}\n"
+    )
     return table

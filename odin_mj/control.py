@@ -30,8 +30,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from odin_mj import params
+
 #: ODIN's maximum velocity (m/s). The paper (section V): 0.2 m/s is 60 % of it.
-MAX_SPEED_MPS = 0.2 / 0.6
+MAX_SPEED_MPS = params.MAX_SPEED
 
 #: Heading the mission holds: body x along the pool's +y axis (world yaw = 90 deg).
 POOL_Y_HEADING = np.pi / 2
@@ -149,9 +151,17 @@ class AdaptiveVelocityController(VelocityController):
     name = "adaptive"
 
     def reset(self) -> None:
+        c = self.config
         self._theta = np.zeros((6, 4))  # per axis: inertia, linear, quadratic, bias
         self._prev_ref = np.zeros(6)
         self._v_ref = np.zeros(3)
+        # Constants and work arrays, built once: this runs 20 times a simulated second.
+        self._k = np.array([c.k_s_linear] * 3 + [c.k_s_angular] * 3)
+        self._gamma = np.array([c.gamma_linear] * 3 + [c.gamma_angular] * 3)
+        self._ref_gain = 1.0 - np.exp(-self.dt / c.reference_tau_s)
+        self._desired = np.array([np.cos(c.heading_world / 2), 0, 0, np.sin(c.heading_world / 2)])
+        self._phi = np.ones((6, 4))
+        self._att = np.empty(3)
 
     @property
     def estimates(self) -> np.ndarray:
@@ -161,20 +171,24 @@ class AdaptiveVelocityController(VelocityController):
     def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
         c = self.config
         sp = checked_setpoint(setpoint_body, c.max_speed_mps)
-        att = attitude_error_body(state.orientation_world, c.heading_world)
+        mujoco.mju_subQuat(self._att, self._desired, np.asarray(state.orientation_world, float))
         # A first-order reference model smooths set-point steps, so the inertia term sees a
         # bounded reference acceleration instead of a one-tick spike.
-        self._v_ref += (sp - self._v_ref) * (1.0 - np.exp(-self.dt / c.reference_tau_s))
-        ref = np.concatenate([self._v_ref, c.lambda_attitude * att])  # reference velocities
-        vel = np.concatenate([state.velocity_body, state.angular_velocity_body])
+        self._v_ref += (sp - self._v_ref) * self._ref_gain
+        ref = np.empty(6)
+        ref[:3] = self._v_ref
+        ref[3:] = c.lambda_attitude * self._att  # reference velocities
+        vel = np.empty(6)
+        vel[:3] = state.velocity_body
+        vel[3:] = state.angular_velocity_body
         s = ref - vel
-        ref_rate = (ref - self._prev_ref) / self.dt
+        phi = self._phi  # columns: reference rate, reference, v|v|, 1
+        phi[:, 0] = (ref - self._prev_ref) / self.dt
+        phi[:, 1] = ref
+        phi[:, 2] = vel * np.abs(vel)
         self._prev_ref = ref
-        phi = np.stack([ref_rate, ref, vel * np.abs(vel), np.ones(6)], axis=1)  # 6x4
-        k = np.array([c.k_s_linear] * 3 + [c.k_s_angular] * 3)
-        gamma = np.array([c.gamma_linear] * 3 + [c.gamma_angular] * 3)
-        tau = k * s + np.einsum("ij,ij->i", phi, self._theta)
-        self._theta += self.dt * (gamma * phi * s[:, None] - c.sigma * self._theta)
+        tau = self._k * s + (phi * self._theta).sum(axis=1)
+        self._theta += self.dt * (self._gamma * phi * s[:, None] - c.sigma * self._theta)
         return tau
 
 

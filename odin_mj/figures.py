@@ -22,8 +22,11 @@ def convergence_figure(run: Path, out: Path, name: str = "fig11") -> dict:
     conv = json.loads((run / "convergence.json").read_text())
     rewards = np.array([t["episode_rewards"] for t in conv["trials"]], dtype=float)
     summary = {
-        "behavior": conv["behavior"], "dof": conv["dof"], "learner": conv["config"]["learner"],
-        "episodes": rewards.shape[1], "trials": rewards.shape[0],
+        "behavior": conv["behavior"],
+        "dof": conv["dof"],
+        "learner": conv["config"]["learner"],
+        "episodes": rewards.shape[1],
+        "trials": rewards.shape[0],
         "mean_per_episode": rewards.mean(axis=0).tolist(),
         "trials_ge_900_per_episode": (rewards >= 900).sum(axis=0).tolist(),
         "wall_time_s": conv.get("wall_time_s"),
@@ -54,8 +57,9 @@ def trace_figure(run: Path, out: Path, episode: int = 0) -> dict:
     rows = np.array(data["rows"])
     plt = _plt()
     fig, axes = plt.subplots(4, 1, figsize=(9, 7), sharex=True)
-    for ax, k, label in zip(axes, range(1, 5), ["x_t [m]", "v_xt [m/s]", "reward", "a_x"],
-                            strict=True):
+    for ax, k, label in zip(
+        axes, range(1, 5), ["x_t [m]", "v_xt [m/s]", "reward", "a_x"], strict=True
+    ):
         ax.plot(rows[:, 0], rows[:, k], lw=0.8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -79,8 +83,15 @@ def policy_map_figure(checkpoint: Path, out: Path, dof: int = 0) -> dict:
     grid = np.array([[learner.greedy(np.array([x, v])) for x in xs] for v in vs])
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 5))
-    im = ax.imshow(grid, origin="lower", aspect="auto", extent=(xs[0], xs[-1], vs[0], vs[-1]),
-                   cmap="coolwarm", vmin=-1, vmax=1)
+    im = ax.imshow(
+        grid,
+        origin="lower",
+        aspect="auto",
+        extent=(xs[0], xs[-1], vs[0], vs[-1]),
+        cmap="coolwarm",
+        vmin=-1,
+        vmax=1,
+    )
     fig.colorbar(im, label="greedy a_x")
     ax.set_xlabel("x_t [m]")
     ax.set_ylabel("v_xt [m/s]")
@@ -88,9 +99,17 @@ def policy_map_figure(checkpoint: Path, out: Path, dof: int = 0) -> dict:
     fig.tight_layout()
     fig.savefig(out / "fig10.png", dpi=90)
     plt.close(fig)
-    (out / "fig10.json").write_text(json.dumps({"x_t": xs.tolist(), "v_xt": vs.tolist(),
-                                                "a_x": grid.tolist(), "checkpoint": str(checkpoint),
-                                                "metadata": meta}))
+    (out / "fig10.json").write_text(
+        json.dumps(
+            {
+                "x_t": xs.tolist(),
+                "v_xt": vs.tolist(),
+                "a_x": grid.tolist(),
+                "checkpoint": str(checkpoint),
+                "metadata": meta,
+            }
+        )
+    )
     return {"checkpoint": str(checkpoint)}
 
 
@@ -101,8 +120,11 @@ def learning_figures(run: str | Path, out: str | Path) -> dict:
         raise FileNotFoundError(f"no convergence.json in {run}")
     out.mkdir(parents=True, exist_ok=True)
     conv = json.loads((run / "convergence.json").read_text())
-    name = "fig11" if (conv["behavior"], conv["dof"]) == ("target-following", "x") else \
-        f"convergence_{conv['behavior']}_{conv['dof']}"
+    name = (
+        "fig11"
+        if (conv["behavior"], conv["dof"]) == ("target-following", "x")
+        else f"convergence_{conv['behavior']}_{conv['dof']}"
+    )
     result = {"convergence": convergence_figure(run, out, name)}
     if conv["behavior"] == "target-following" and (run / "trials" / "trace_00_ep00.json").exists():
         result["fig9"] = trace_figure(run, out)

@@ -63,8 +63,9 @@ class MissionConfig:
 class MissionSim:
     """ODIN, its perception and the moving target, stepped one behavior period at a time."""
 
-    def __init__(self, config: MissionConfig = MissionConfig(), seed: int = 0,
-                 path: TargetPath | None = None) -> None:
+    def __init__(
+        self, config: MissionConfig = MissionConfig(), seed: int = 0, path: TargetPath | None = None
+    ) -> None:
         self.config = config
         self.physics = OdinPhysics.from_pool()
         self.vehicle = Vehicle(self.physics, config.controller, ControllerConfig())
@@ -119,8 +120,11 @@ class MissionSim:
         if velocity.shape != (3,) or not np.isfinite(velocity).all():
             raise ValueError(f"velocity command must be 3 finite values, got {velocity!r}")
         self.vehicle.setpoint_body = np.clip(velocity, -1.0, 1.0) * MAX_SPEED_MPS
-        for _ in range(self.periods_per_step):
-            self.physics.set_target_position_world(self.path.position(self.path_time()))
+        # The target's positions at every control tick of the period, in one evaluation.
+        ticks = self.path_time() + self.vehicle.control_period_s * np.arange(self.periods_per_step)
+        targets = self.path.position(ticks)
+        for k in range(self.periods_per_step):
+            self.physics.set_target_position_world(targets[k])
             self.vehicle.control_step()
             touching = self.physics.pool_contacts() > 0
             if touching and not self._in_contact:
@@ -171,11 +175,16 @@ class AgentStep:
 class BehaviorAgent:
     """Obstacle avoidance (dominant) and target following, merged by a coordinator (Fig. 6)."""
 
-    def __init__(self, target: TargetFollowingBehavior, obstacle: ObstacleAvoidanceBehavior,
-                 coordinator: str = "hybrid") -> None:
+    def __init__(
+        self,
+        target: TargetFollowingBehavior,
+        obstacle: ObstacleAvoidanceBehavior,
+        coordinator: str = "hybrid",
+    ) -> None:
         if coordinator not in COORDINATORS:
-            raise ValueError(f"unknown coordinator {coordinator!r}; choose from "
-                             f"{sorted(COORDINATORS)}")
+            raise ValueError(
+                f"unknown coordinator {coordinator!r}; choose from {sorted(COORDINATORS)}"
+            )
         self.target = target
         self.obstacle = obstacle
         self.coordinator_name = coordinator
@@ -183,13 +192,20 @@ class BehaviorAgent:
 
     def act(self, percept: Percept, explore: bool = False) -> AgentStep:
         o = self.obstacle.respond(percept.obstacle.centre, percept.obstacle.activation, explore)
-        t = self.target.respond(percept.target.error, percept.target.velocity,
-                                percept.target.activation, explore)
+        t = self.target.respond(
+            percept.target.error, percept.target.velocity, percept.target.activation, explore
+        )
         return AgentStep(o, t, self.coordinator.coordinate([o, t]))
 
     def learn(self, prev: Percept, applied: np.ndarray, new: Percept) -> None:
         """Off-policy updates of both behaviors from the command actually applied."""
         if prev.target.visible and new.target.visible:
-            self.target.learn(prev.target.error, prev.target.velocity, applied,
-                              new.target.error, new.target.velocity, target_rewards(new))
+            self.target.learn(
+                prev.target.error,
+                prev.target.velocity,
+                applied,
+                new.target.error,
+                new.target.velocity,
+                target_rewards(new),
+            )
         self.obstacle.learn(prev.obstacle.centre, applied, new.obstacle.centre)

@@ -166,8 +166,12 @@ class OdinPhysics(dm_mujoco.Physics):
         """The MJCF's own navigation sensors (after `refresh_sensors`), for cross-checks."""
         self.refresh_sensors()
         d = self.data.sensordata
-        return {"position_world": d[self._pos].copy(), "orientation_world": d[self._quat].copy(),
-                "velocity_body": d[self._vel].copy(), "angular_velocity_body": d[self._gyro].copy()}
+        return {
+            "position_world": d[self._pos].copy(),
+            "orientation_world": d[self._quat].copy(),
+            "velocity_body": d[self._vel].copy(),
+            "angular_velocity_body": d[self._gyro].copy(),
+        }
 
     # ------------------------------------------------------------------ sonar
     def sonar_ranges(self) -> np.ndarray:
@@ -240,7 +244,9 @@ class OdinPhysics(dm_mujoco.Physics):
         if d.ncon == 0:
             return 0
         hull, pool = self._hull_geom, self._pool_geom_set
-        pairs = zip(d.contact.geom1[: d.ncon].tolist(), d.contact.geom2[: d.ncon].tolist())
+        pairs = zip(
+            d.contact.geom1[: d.ncon].tolist(), d.contact.geom2[: d.ncon].tolist(), strict=True
+        )
         return sum((a == hull and b in pool) or (b == hull and a in pool) for a, b in pairs)
 
     def hull_clearance_m(self) -> float:

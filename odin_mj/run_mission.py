@@ -62,9 +62,21 @@ def run_mission(
     t0 = 0.0 if seed == 0 else float(rng.uniform(0.0, sim.path.period))
     percept = sim.reset(path_time0=t0)
     n = int(round(seconds / config.period_s))
-    log: dict[str, list] = {k: [] for k in (
-        "t", "vehicle", "target", "error", "visible", "reward", "obstacle_activation",
-        "command", "clearance", "obstacle_centre")}
+    log: dict[str, list] = {
+        k: []
+        for k in (
+            "t",
+            "vehicle",
+            "target",
+            "error",
+            "visible",
+            "reward",
+            "obstacle_activation",
+            "command",
+            "clearance",
+            "obstacle_centre",
+        )
+    }
     frames: list[np.ndarray] = []
     if video:
         from odin_mj.render import CameraRenderer
@@ -72,8 +84,9 @@ def run_mission(
         chase = CameraRenderer(sim.physics, names.CHASE_CAMERA, *video_size)
     wall0 = time.perf_counter()
     min_clearance = np.inf
-    for _ in tqdm(range(n), desc=f"mission {coordinator}", unit="s", disable=not progress,
-                  leave=False):
+    for _ in tqdm(
+        range(n), desc=f"mission {coordinator}", unit="s", disable=not progress, leave=False
+    ):
         decision = agent.act(percept)
         command = decision.command.velocity * decision.command.activation
         new = sim.step(command)
@@ -97,8 +110,7 @@ def run_mission(
         percept = new
     wall = time.perf_counter() - wall0
     metrics = mission_metrics(log, coordinator, seconds, sim.collisions, min_clearance)
-    metrics.update(wall_time_s=wall, seed=seed, target_path=target_path,
-                   config=config.to_dict())
+    metrics.update(wall_time_s=wall, seed=seed, target_path=target_path, config=config.to_dict())
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -115,8 +127,9 @@ def run_mission(
     return metrics
 
 
-def mission_metrics(log: dict, coordinator: str, seconds: float, collisions: int,
-                    min_clearance: float) -> dict:
+def mission_metrics(
+    log: dict, coordinator: str, seconds: float, collisions: int, min_clearance: float
+) -> dict:
     """The mission's figures of merit from its log."""
     err = np.array(log["error"])
     vis = np.array(log["visible"])
@@ -128,16 +141,18 @@ def mission_metrics(log: dict, coordinator: str, seconds: float, collisions: int
     return {
         "coordinator": coordinator,
         "seconds": seconds,
-        "tracking_rmse_m": {k: float(np.sqrt(np.mean(err[:, i] ** 2)))
-                            for i, k in enumerate("xyz")},
+        "tracking_rmse_m": {
+            k: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, k in enumerate("xyz")
+        },
         "target_visible_fraction": float(vis.mean()),
         "collisions": int(collisions),
         "min_clearance_m": float(min_clearance),
         "obstacle_activation_mean": float(np.mean(log["obstacle_activation"])),
         "path_length_m": float(np.linalg.norm(np.diff(veh, axis=0), axis=1).sum()),
         "mean_jerk": float(np.linalg.norm(jerk, axis=1).mean()) if len(jerk) else 0.0,
-        "accumulated_reward": {k: float(np.sum(np.array(log["reward"])[:, i]))
-                               for i, k in enumerate("xyz")},
+        "accumulated_reward": {
+            k: float(np.sum(np.array(log["reward"])[:, i])) for i, k in enumerate("xyz")
+        },
     }
 
 
@@ -212,8 +227,16 @@ def plot_mission(log: dict, out: Path) -> None:
         fig, ax = plt.subplots(figsize=(6, 6))
         ax.plot(tgt[:, i], tgt[:, j], "C3", label="target")
         ax.plot(veh[:, i], veh[:, j], "C0", label="ODIN")
-        ax.add_patch(plt.Rectangle((lims[0][0], lims[1][0]), lims[0][1] - lims[0][0],
-                                   lims[1][1] - lims[1][0], fill=False, lw=2, color="k"))
+        ax.add_patch(
+            plt.Rectangle(
+                (lims[0][0], lims[1][0]),
+                lims[0][1] - lims[0][0],
+                lims[1][1] - lims[1][0],
+                fill=False,
+                lw=2,
+                color="k",
+            )
+        )
         ax.set_xlim(lims[0][0] - 0.5, lims[0][1] + 0.5)
         ax.set_ylim(lims[1][0] - 0.5, lims[1][1] + 0.5)
         ax.set_aspect("equal")

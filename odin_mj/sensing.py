@@ -1,11 +1,11 @@
 """One behavior period's perception: the onboard camera and the sonar ring, read once.
 
 `Perception.sense(dt)` renders `front_camera` off-screen, runs the colour-segmentation
-`TargetDetector`, feeds the detection to the alpha-beta filter (target velocity relative to the
-vehicle, as the camera sees it) and reduces the eight sonar returns to the obstacle centre
-(Table I). With `ground_truth=True` the target's position comes from the simulator instead of
-the camera (same filter, same codification), so the cost of perception in learning and tracking
-can be measured.
+`TargetDetector`, feeds the detection, placed with the vehicle's navigated pose, to the
+alpha-beta filter (the target's velocity through the water, in the body frame) and reduces
+the eight sonar returns to the obstacle centre (Table I). With `ground_truth=True` the target's
+position comes from the simulator instead of the camera (same filter, same codification), so
+the cost of perception in learning and tracking can be measured.
 """
 
 from __future__ import annotations
@@ -136,14 +136,22 @@ class Perception:
 
     def sense(self, dt: float = 1.0) -> Percept:
         """Read the camera and the sonars once (one behavior period of `dt` seconds)."""
+        # One forward pass: the camera renders the current kinematics (a moved mocap target
+        # included) and the sonar rays are cast at the current pose.
+        self.physics.refresh_sensors()
         det, frame = self.detect()
-        relative = self.filter.update(None if det is None else det.position_body, dt)
-        # Table II's input is "an estimation of the target speed": the camera gives the
-        # target's velocity relative to the vehicle; adding the vehicle's own velocity
-        # (navigation, body frame; the attitude is held fixed) gives the target's velocity
-        # through the water, which shows the feed-forward a follower needs: with the relative
-        # velocity alone, a target moving steadily looks the same as one standing still.
-        velocity = relative + self.physics.velocity_body() if det is not None else relative
+        # Table II's input is "an estimation of the target speed". The filter runs on the
+        # target's position in the navigation frame (camera detection placed with the
+        # vehicle's navigated pose), so it estimates the target's velocity through the water:
+        # the feed-forward a follower needs. A velocity relative to the vehicle makes a target
+        # moving steadily look like one standing still, and adding the vehicle's instantaneous
+        # velocity to a filtered relative one feeds the vehicle's own velocity back into the
+        # command (measured: the loop oscillates).
+        rotation = self.physics.rotation_world()
+        fixed = None
+        if det is not None:
+            fixed = self.physics.position_world() + rotation @ det.position_body
+        velocity = rotation.T @ self.filter.update(fixed, dt)
         target = target_state(None if det is None else det.position_body, velocity)
         ranges = self.physics.sonar_ranges()
         if self.sonar_noise is not None:

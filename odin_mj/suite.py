@@ -51,8 +51,15 @@ class Follow(base.Task):
         return specs.BoundedArray((3,), np.float64, -1.0, 1.0, name="velocity")
 
     def observation_spec(self, physics) -> collections.OrderedDict:  # noqa: ANN001
-        shapes = dict(target_error=3, target_velocity=3, target_visible=1, obstacle_centre=3,
-                      obstacle_activation=1, sonar_ranges=8, velocity_body=3)
+        shapes = dict(
+            target_error=3,
+            target_velocity=3,
+            target_visible=1,
+            obstacle_centre=3,
+            obstacle_activation=1,
+            sonar_ranges=8,
+            velocity_body=3,
+        )
         return collections.OrderedDict(
             (k, specs.Array((n,), np.float64, name=k)) for k, n in shapes.items()
         )
@@ -101,24 +108,34 @@ class FollowEnvironment(control.Environment):
         return dm_env.transition(reward, observation)
 
 
-def follow(time_limit: float = _DEFAULT_TIME_LIMIT, random: int | None = None,
-           config: MissionConfig | None = None) -> FollowEnvironment:
+def follow(
+    time_limit: float = _DEFAULT_TIME_LIMIT,
+    random: int | None = None,
+    config: MissionConfig | None = None,
+) -> FollowEnvironment:
     """The target-following mission environment."""
     sim = MissionSim(config or MissionConfig(), seed=0 if random is None else int(random))
     task = Follow(sim, random=random)
-    return FollowEnvironment(sim.physics, task, time_limit=time_limit,
-                             control_timestep=sim.config.period_s)
+    return FollowEnvironment(
+        sim.physics, task, time_limit=time_limit, control_timestep=sim.config.period_s
+    )
 
 
 SUITE = {("odin", "follow"): follow}
 
 
-def load(domain_name: str, task_name: str, task_kwargs: dict | None = None,
-         environment_kwargs: dict | None = None) -> FollowEnvironment:
+def load(
+    domain_name: str,
+    task_name: str,
+    task_kwargs: dict | None = None,
+    environment_kwargs: dict | None = None,
+) -> FollowEnvironment:
     """dm_control-style loader: `load("odin", "follow", task_kwargs={"random": 0})`."""
     try:
         factory = SUITE[(domain_name, task_name)]
     except KeyError:
-        raise ValueError(f"unknown environment {domain_name}/{task_name}; have "
-                         f"{sorted('/'.join(k) for k in SUITE)}") from None
+        raise ValueError(
+            f"unknown environment {domain_name}/{task_name}; have "
+            f"{sorted('/'.join(k) for k in SUITE)}"
+        ) from None
     return factory(**(task_kwargs or {}), **(environment_kwargs or {}))

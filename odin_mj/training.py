@@ -14,7 +14,8 @@ Choices where the paper is silent (also in the note of the run's convergence.jso
   together on the default 3-D path.
 - A lost target (not seen for 10 periods) puts the vehicle back 5 m behind it; while the target
   is unseen the critic scores -1 on every DOF and no update is made (there is no state).
-- Obstacle avoidance starts each episode at a random place in the pool, near walls or floor.
+- Obstacle avoidance starts each episode at a random place in the pool, and restarts at another
+  one after 5 periods pinned against a wall (every action scores -1 there).
 """
 
 from __future__ import annotations
@@ -31,7 +32,13 @@ import numpy as np
 
 BEHAVIORS = ("target-following", "obstacle-avoidance")
 DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
-LEARNERS = ("sonql", "paper")
+#: Learner presets: the paper's Tables I-II exactly; SONQL on the paper's small networks (the
+#: best measured on the 1-D stand-in); SONQL on 32-32 sigmoid layers (the stand-in showed the
+#: small networks, not the algorithm, limit the learning: 13/13 trials >= 900 from episode 6).
+LEARNERS = ("sonql-wide", "sonql", "paper")
+WIDE_HIDDEN = (32, 32)
+#: Obstacle-avoidance training restarts a vehicle that has touched the pool this many periods.
+STUCK_RESET_PERIODS = 5
 
 
 @dataclass(frozen=True)
@@ -50,8 +57,9 @@ class TrainConfig:
     """Behavior periods (1 s) per episode (Fig. 11: 1000)."""
     seed: int = 0
     """Base seed; trial k uses the seed sequence (seed, k)."""
-    learner: str = "sonql"
-    """Learner preset: 'paper' (Tables I-II exactly) or 'sonql' (the improved one)."""
+    learner: str = "sonql-wide"
+    """Learner preset: 'paper' (Tables I-II exactly), 'sonql' (improved, paper's network
+    sizes) or 'sonql-wide' (improved, 32-32 hidden layers)."""
     ground_truth: bool = False
     """Target position from the simulator instead of the camera."""
 
@@ -74,7 +82,11 @@ def _nql_config(cfg: TrainConfig):
     from odin_mj.nql import NQLConfig
 
     preset = "target_following" if cfg.behavior == "target-following" else "obstacle_avoidance"
-    return NQLConfig.sonql(preset) if cfg.learner == "sonql" else NQLConfig.paper(preset)
+    if cfg.learner == "paper":
+        return NQLConfig.paper(preset)
+    if cfg.learner == "sonql":
+        return NQLConfig.sonql(preset)
+    return NQLConfig.sonql(preset, hidden=WIDE_HIDDEN)
 
 
 def training_path(dof: str):
@@ -88,10 +100,24 @@ def training_path(dof: str):
     if dof == "all":
         return load_shipped_path("default")
     # Displacements along the DOF (m) at times (s): dwells give speed 0, ramps up to ~0.18 m/s.
-    profile = [(0, 0.0), (10, 0.0), (40, 4.0), (48, 4.0), (78, 1.0), (85, 1.0), (115, -2.0),
-               (122, -2.0), (150, 0.5), (160, 0.5), (185, 0.0)]
-    axis = {"x": np.array([0.0, 1.0, 0.0]), "y": np.array([-1.0, 0.0, 0.0]),
-            "z": np.array([0.0, 0.0, -0.5])}[dof]
+    profile = [
+        (0, 0.0),
+        (10, 0.0),
+        (40, 4.0),
+        (48, 4.0),
+        (78, 1.0),
+        (85, 1.0),
+        (115, -2.0),
+        (122, -2.0),
+        (150, 0.5),
+        (160, 0.5),
+        (185, 0.0),
+    ]
+    axis = {
+        "x": np.array([0.0, 1.0, 0.0]),
+        "y": np.array([-1.0, 0.0, 0.0]),
+        "z": np.array([0.0, 0.0, -0.5]),
+    }[dof]
     start = np.array([0.0, 2.0, -4.0])
     rows = [[t, *(start + s * axis)] for t, s in profile]
     return TargetPath.from_waypoints(np.array(rows))
@@ -108,19 +134,24 @@ def _episode_rng(seed: int, episode: int) -> np.random.Generator:
 def _new_behavior(cfg: TrainConfig, seed: int):
     from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 
-    cls = TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
+    cls = (
+        TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
+    )
     return cls(_nql_config(cfg), seed, DOFS[cfg.dof])
 
 
 def _load_behavior(cfg: TrainConfig, path: Path):
     from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 
-    cls = TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
+    cls = (
+        TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
+    )
     return cls.load(path, expected_config=_nql_config(cfg))
 
 
-def run_episode(cfg: TrainConfig, sim, behavior, rng: np.random.Generator,
-                trace: list | None = None) -> float:
+def run_episode(
+    cfg: TrainConfig, sim, behavior, rng: np.random.Generator, trace: list | None = None
+) -> float:
     """One training episode; returns the accumulated reward (mean over the learning DOFs)."""
     from odin_mj.mission import obstacle_rewards, target_rewards
 
@@ -129,29 +160,46 @@ def run_episode(cfg: TrainConfig, sim, behavior, rng: np.random.Generator,
     if cfg.behavior == "target-following":
         prev = sim.reset(path_time0=float(rng.uniform(0.0, sim.path.period)))
         for _ in range(cfg.iterations):
-            response = behavior.respond(prev.target.error, prev.target.velocity,
-                                        prev.target.activation, explore=True)
+            response = behavior.respond(
+                prev.target.error, prev.target.velocity, prev.target.activation, explore=True
+            )
             command = response.velocity * response.activation
             new = sim.step(command)
             rewards = target_rewards(new)
             total += float(np.mean(rewards[dofs]))
             if prev.target.visible and new.target.visible:
-                behavior.learn(prev.target.error, prev.target.velocity, command,
-                               new.target.error, new.target.velocity, rewards)
+                behavior.learn(
+                    prev.target.error,
+                    prev.target.velocity,
+                    command,
+                    new.target.error,
+                    new.target.velocity,
+                    rewards,
+                )
             if trace is not None:
                 d = dofs[0]
-                trace.append([sim.time, float(prev.target.error[d]),
-                              float(prev.target.velocity[d]), float(rewards[d]),
-                              float(command[d])])
+                trace.append(
+                    [
+                        sim.time,
+                        float(prev.target.error[d]),
+                        float(prev.target.velocity[d]),
+                        float(rewards[d]),
+                        float(command[d]),
+                    ]
+                )
             prev = new
         return total
+
     # Obstacle avoidance: start somewhere in the pool, often near a wall or the floor.
-    sim.reset()
-    low, high = np.array([-7.3, -9.3, -7.3]), np.array([7.3, 9.3, -0.7])
-    sim.physics.data.qpos[:3] = rng.uniform(low, high)
-    sim.physics.forward()
-    sim.physics.step_physics(1)
+    def restart() -> None:
+        sim.reset()
+        low, high = np.array([-7.3, -9.3, -7.3]), np.array([7.3, 9.3, -0.7])
+        sim.physics.data.qpos[:3] = rng.uniform(low, high)
+        sim.physics.forward()
+
+    restart()
     prev = sim.step(np.zeros(3))
+    stuck = 0
     for _ in range(cfg.iterations):
         response = behavior.respond(prev.obstacle.centre, 1.0, explore=True)
         command = response.velocity
@@ -159,10 +207,25 @@ def run_episode(cfg: TrainConfig, sim, behavior, rng: np.random.Generator,
         rewards = obstacle_rewards(new)
         total += float(np.mean(rewards[dofs]))
         behavior.learn(prev.obstacle.centre, command, new.obstacle.centre, rewards)
+        # A vehicle pinned against a wall learns nothing more there (every action scores -1
+        # until it is 1.6 m away, which epsilon-greedy steps rarely reach): after
+        # `STUCK_RESET_PERIODS` periods touching the pool, restart somewhere else.
+        stuck = stuck + 1 if sim.physics.pool_contacts() else 0
+        if stuck >= STUCK_RESET_PERIODS:
+            restart()
+            new = sim.step(np.zeros(3))
+            stuck = 0
         if trace is not None:
             d = dofs[0]
-            trace.append([sim.time, float(prev.obstacle.centre[d]), 0.0, float(rewards[d]),
-                          float(command[d])])
+            trace.append(
+                [
+                    sim.time,
+                    float(prev.obstacle.centre[d]),
+                    0.0,
+                    float(rewards[d]),
+                    float(command[d]),
+                ]
+            )
         prev = new
     return total
 
@@ -177,8 +240,10 @@ def _make_sim(cfg: TrainConfig, seed: int):
         from odin_mj.target_path import TargetPath
 
         path = TargetPath.from_waypoints(np.array([[0, 0, 9.0, -0.6], [100, 0, 9.0, -0.6]]))
-    mcfg = MissionConfig(perception=PerceptionConfig(ground_truth=cfg.ground_truth),
-                         lost_reset_periods=10 if cfg.behavior == "target-following" else 0)
+    mcfg = MissionConfig(
+        perception=PerceptionConfig(ground_truth=cfg.ground_truth),
+        lost_reset_periods=10 if cfg.behavior == "target-following" else 0,
+    )
     return MissionSim(mcfg, seed=seed, path=path)
 
 
@@ -206,11 +271,19 @@ def run_trial(cfg: TrainConfig, trial: int, out: Path, progress=None) -> dict:  
                 r = run_episode(cfg, sim, behavior, _episode_rng(seed, episode), trace)
                 rewards.append(r)
                 if trace is not None:
-                    _atomic_json(out / "trials" / f"trace_{trial:02d}_ep{episode:02d}.json",
-                                 {"columns": ["t", "state", "velocity", "reward", "action"],
-                                  "rows": trace})
-                behavior.save(ckpt, {"episode_rewards": rewards, "trial": trial,
-                                     "reward_reached": r, "train_config": cfg.to_dict()})
+                    _atomic_json(
+                        out / "trials" / f"trace_{trial:02d}_ep{episode:02d}.json",
+                        {"columns": ["t", "state", "velocity", "reward", "action"], "rows": trace},
+                    )
+                behavior.save(
+                    ckpt,
+                    {
+                        "episode_rewards": rewards,
+                        "trial": trial,
+                        "reward_reached": r,
+                        "train_config": cfg.to_dict(),
+                    },
+                )
                 if progress is not None:
                     progress.put(1)
         finally:
@@ -252,8 +325,9 @@ def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
     with ctx.Manager() as manager:
         queue = manager.Queue()
         jobs = [(cfg, k, str(out), queue) for k in range(cfg.trials)]
-        bar = tqdm(total=cfg.trials * cfg.episodes, desc=f"train {cfg.behavior} {cfg.dof}",
-                   unit="episode")
+        bar = tqdm(
+            total=cfg.trials * cfg.episodes, desc=f"train {cfg.behavior} {cfg.dof}", unit="episode"
+        )
         with ctx.Pool(max(1, workers)) as pool:
             pending = pool.imap_unordered(_worker, jobs)
             done = 0
@@ -263,8 +337,10 @@ def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
                     result["trials"][trial] = res
                     done += 1
                     finished = [t for t in result["trials"] if t is not None]
-                    _atomic_json(conv_path, {**result, "trials": finished,
-                                             "wall_time_s": time.perf_counter() - t0})
+                    _atomic_json(
+                        conv_path,
+                        {**result, "trials": finished, "wall_time_s": time.perf_counter() - t0},
+                    )
                 except mp.TimeoutError:
                     pass
                 while not queue.empty():

@@ -25,8 +25,9 @@ class Vehicle:
         self,
         physics: OdinPhysics,
         controller: str = "adaptive",
-        config: ControllerConfig = ControllerConfig(),
+        config: ControllerConfig | None = None,
     ) -> None:
+        config = ControllerConfig() if config is None else config
         self.physics = physics
         self.config = config
         self.controller = make_controller(controller, config)

@@ -1,10 +1,8 @@
 """The colour-segmentation detector on the real onboard camera, against ground truth."""
 
-import mujoco
 import numpy as np
 import pytest
 
-from odin_mj import names
 from odin_mj.physics import OdinPhysics
 from odin_mj.sensing import Perception
 
@@ -19,21 +17,10 @@ def scene():
     perception.close()
 
 
-def _visible_fraction(physics, perception, target_geom):
-    """Fraction of the target's silhouette inside the frame (segmentation ground truth)."""
-    seg = perception._camera.segmentation()
-    in_frame = np.count_nonzero(
-        (seg[..., 0] == target_geom) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
-    )
-    return in_frame
-
-
 def test_detector_on_the_real_camera_meets_its_accuracy(scene):
     physics, perception = scene
     det = perception.detector
     rng = np.random.default_rng(0)
-    target_geom = mujoco.mj_name2id(physics.model.ptr, mujoco.mjtObj.mjOBJ_GEOM,
-                                    names.TARGET_GEOM)
     lo, hi = np.array([-7.5, -9.5, -7.5]), np.array([7.5, 9.5, -0.5])
     errors, bearings, missed, n = [], [], 0, 0
     while n < N_POSES:
@@ -53,14 +40,21 @@ def test_detector_on_the_real_camera_meets_its_accuracy(scene):
             missed += 1
             continue
         truth = physics.target_position_body()
-        errors.append(np.linalg.norm(d.position_body - truth) / np.linalg.norm(truth - perception.camera_offset_body))
+        errors.append(
+            np.linalg.norm(d.position_body - truth)
+            / np.linalg.norm(truth - perception.camera_offset_body)
+        )
         a = d.position_body - perception.camera_offset_body
         b = truth - perception.camera_offset_body
-        bearings.append(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+        bearings.append(
+            np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+        )
     recall = 1 - missed / N_POSES
     errors, bearings = np.array(errors), np.array(bearings)
-    print(f"camera detector: recall {recall:.3f}, position error median {np.median(errors):.3%} "
-          f"p95 {np.percentile(errors, 95):.3%}, bearing median {np.median(bearings):.3f} deg")
+    print(
+        f"camera detector: recall {recall:.3f}, position error median {np.median(errors):.3%} "
+        f"p95 {np.percentile(errors, 95):.3%}, bearing median {np.median(bearings):.3f} deg"
+    )
     assert recall >= 0.99
     assert np.median(errors) <= 0.05
     assert np.percentile(errors, 95) <= 0.10
@@ -93,9 +87,35 @@ def test_half_visible_target_at_the_image_edge_is_detected(scene):
 
 def test_ground_truth_switch_gives_the_simulator_position():
     physics = OdinPhysics.from_pool()
-    perception = Perception(physics, config=__import__("odin_mj.sensing", fromlist=["x"]).PerceptionConfig(ground_truth=True))
+    perception = Perception(
+        physics,
+        config=__import__("odin_mj.sensing", fromlist=["x"]).PerceptionConfig(ground_truth=True),
+    )
     physics.set_target_position_world(physics.position_world() + np.array([0.5, 4.0, 0.3]))
     physics.forward()
     p = perception.sense()
-    np.testing.assert_allclose(p.target.error + [5, 0, 0], physics.target_position_body(), atol=1e-9)
+    np.testing.assert_allclose(
+        p.target.error + [5, 0, 0], physics.target_position_body(), atol=1e-9
+    )
     assert p.target.visible and p.target.activation == 1.0
+
+
+def test_target_velocity_estimate_in_the_simulator_while_the_vehicle_moves():
+    """A target at constant velocity, seen by the camera of a moving vehicle at 1 Hz, is
+    estimated within 0.02 m/s after 5 s (its velocity through the water, body frame)."""
+    from odin_mj.vehicle import Vehicle
+
+    physics = OdinPhysics.from_pool()
+    vehicle = Vehicle(physics)
+    perception = Perception(physics)
+    start = physics.position_world() + np.array([0.3, 5.0, 0.2])
+    velocity_world = np.array([0.05, 0.1, -0.03])
+    for k in range(7):
+        t = physics.data.time
+        physics.set_target_position_world(start + velocity_world * t)
+        percept = perception.sense(1.0)
+        vehicle.run(np.array([0.08, 0.0, 0.0]), 1.0)  # the vehicle moves between frames
+        if k >= 5:
+            expected_body = physics.rotation_world().T @ velocity_world
+            np.testing.assert_allclose(percept.target.velocity, expected_body, atol=0.02)
+    perception.close()

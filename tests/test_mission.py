@@ -9,11 +9,25 @@ import pytest
 from odin_mj.cli import main
 from odin_mj.nql import WeightsError
 from odin_mj.render import read_mp4_frame_count
-from odin_mj.run_mission import OBSTACLE_WEIGHTS, TARGET_WEIGHTS, WEIGHTS_DIR, load_agent, run_mission
+from odin_mj.run_mission import (
+    OBSTACLE_WEIGHTS,
+    TARGET_WEIGHTS,
+    WEIGHTS_DIR,
+    load_agent,
+    run_mission,
+)
 
-METRIC_KEYS = {"coordinator", "seconds", "tracking_rmse_m", "target_visible_fraction",
-               "collisions", "min_clearance_m", "obstacle_activation_mean", "path_length_m",
-               "mean_jerk"}
+METRIC_KEYS = {
+    "coordinator",
+    "seconds",
+    "tracking_rmse_m",
+    "target_visible_fraction",
+    "collisions",
+    "min_clearance_m",
+    "obstacle_activation_mean",
+    "path_length_m",
+    "mean_jerk",
+}
 
 
 def test_short_mission_writes_valid_metrics(tmp_path):
@@ -36,8 +50,12 @@ def test_mission_video_reads_back(tmp_path):
 
 def test_mission_cli_runs_and_refuses_bad_arguments(tmp_path):
     assert main(["mission", "--seconds", "3", "--no-video", "--out", str(tmp_path)]) == 0
-    for bad in (["mission", "--seconds", "-1"], ["mission", "--coordinator", "vote"],
-                ["mission", "--bogus"], ["mission", "--fail-thruster", "9"]):
+    for bad in (
+        ["mission", "--seconds", "-1"],
+        ["mission", "--coordinator", "vote"],
+        ["mission", "--bogus"],
+        ["mission", "--fail-thruster", "9"],
+    ):
         with pytest.raises(SystemExit) as exc:
             main(bad)
         assert exc.value.code == 2

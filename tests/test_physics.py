@@ -294,7 +294,8 @@ def test_navigation_accessors_equal_the_mjcf_sensors():
         sensors = physics.navigation_sensors()
         np.testing.assert_allclose(sensors["position_world"], physics.position_world(), atol=1e-12)
         np.testing.assert_allclose(sensors["velocity_body"], physics.velocity_body(), atol=1e-12)
-        np.testing.assert_allclose(sensors["angular_velocity_body"],
-                                   physics.angular_velocity_body(), atol=1e-12)
+        np.testing.assert_allclose(
+            sensors["angular_velocity_body"], physics.angular_velocity_body(), atol=1e-12
+        )
         q, q_sensor = physics.orientation_world(), sensors["orientation_world"]
         np.testing.assert_allclose(abs(q @ q_sensor), 1.0, atol=1e-12)

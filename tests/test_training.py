@@ -10,8 +10,25 @@ from odin_mj.training import TrainConfig, run_trial
 
 def test_train_smoke_run_writes_valid_convergence(tmp_path):
     out = tmp_path / "run"
-    assert main(["train", "target-following", "--trials", "2", "--episodes", "2",
-                 "--iterations", "15", "--workers", "2", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "target-following",
+                "--trials",
+                "2",
+                "--episodes",
+                "2",
+                "--iterations",
+                "15",
+                "--workers",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     conv = json.loads((out / "convergence.json").read_text())
     assert conv["behavior"] == "target-following" and conv["dof"] == "x"
     assert isinstance(conv["config"], dict)

@@ -1,0 +1,25 @@
+"""`odin-mj bench --json --quick` runs every measurement and prints one JSON object."""
+
+import json
+
+from odin_mj.cli import main
+
+KEYS = {
+    "physics_overhead_ratio",
+    "camera_fps",
+    "train_iterations_per_s",
+    "closed_loop_cost_ratio",
+    "detector_ms_per_frame",
+    "train_share_physics",
+    "train_share_rendering",
+    "train_share_detection",
+    "train_share_learning",
+}
+
+
+def test_bench_json_has_the_documented_keys(capsys):
+    assert main(["bench", "--json", "--quick"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert KEYS <= set(result)
+    for key in KEYS:
+        assert result[key] > 0, key

@@ -1,0 +1,84 @@
+"""Assemble the shipped weights (odin_mj/weights/) from training runs.
+
+Per DOF, the trial with the best mean accumulated reward over its last three episodes is taken;
+its learner for that DOF goes into one behavior file, with metadata naming the source run, the
+trial, its seed and its rewards.
+
+    .venv/bin/python training/ship_weights.py \
+        --target x=runs/fig11 y=runs/train-tf-y z=runs/train-tf-z \
+        --obstacle all=runs/train-oa
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+from odin_mj.run_mission import OBSTACLE_WEIGHTS, TARGET_WEIGHTS, WEIGHTS_DIR
+
+DOF_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def best_trial(run: Path) -> tuple[int, dict]:
+    conv = json.loads((run / "convergence.json").read_text())
+    scores = [np.mean(t["episode_rewards"][-3:]) for t in conv["trials"]]
+    k = int(np.argmax(scores))
+    return k, conv["trials"][k]
+
+
+def assemble(cls, sources: dict[str, Path], out: Path) -> dict:  # noqa: ANN001
+    behavior = None
+    meta: dict = {"sources": {}}
+    for dof_name, run in sources.items():
+        k, trial = best_trial(run)
+        loaded, _ = cls.load(run / "trials" / f"trial_{k:02d}.ckpt")
+        dofs = range(3) if dof_name == "all" else [DOF_INDEX[dof_name]]
+        if behavior is None:
+            behavior = cls(loaded.config, loaded.seed, (0, 1, 2))
+        for d in dofs:
+            if loaded.config != behavior.config:
+                raise ValueError(f"{run}: learner config differs from the other DOFs'")
+            behavior.learners[d] = loaded.learners[d]
+            meta["sources"]["xyz"[d]] = {
+                "run": str(run),
+                "trial": k,
+                "seed": trial["seed"],
+                "episode_rewards": trial["episode_rewards"],
+                "reward_reached": trial["episode_rewards"][-1],
+            }
+    behavior.save(out, meta)
+    return meta
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--target", nargs="+", required=True, help="DOF=RUN (x, y, z or all)")
+    parser.add_argument("--obstacle", nargs="+", required=True, help="DOF=RUN")
+    parser.add_argument("--out", default=str(WEIGHTS_DIR))
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def pairs(items: list[str]) -> dict[str, Path]:
+        return {k: Path(v) for k, v in (item.split("=", 1) for item in items)}
+
+    for cls, items, name in (
+        (TargetFollowingBehavior, args.target, TARGET_WEIGHTS),
+        (ObstacleAvoidanceBehavior, args.obstacle, OBSTACLE_WEIGHTS),
+    ):
+        meta = assemble(cls, pairs(items), out / name)
+        print(
+            name,
+            {
+                d: (m["run"], m["trial"], round(m["reward_reached"]))
+                for d, m in meta["sources"].items()
+            },
+        )
+
+
+if __name__ == "__main__":
+    main()

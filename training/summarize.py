@@ -1,0 +1,36 @@
+"""Ablation table of simulator training runs: configuration -> trials >= 900 per episode.
+
+.venv/bin/python training/summarize.py runs/fig11 runs/fig11-paper [...] > table.md
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def row(run: Path) -> str:
+    conv = json.loads((run / "convergence.json").read_text())
+    rewards = np.array([t["episode_rewards"] for t in conv["trials"]], dtype=float)
+    cfg = conv["train_config"]
+    name = f"{cfg['learner']}{' ground truth' if cfg['ground_truth'] else ' camera'}"
+    counts = " ".join(str(int(c)) for c in (rewards >= 900).sum(axis=0))
+    wall = conv.get("wall_time_s", float("nan"))
+    return (
+        f"| {name} ({conv['behavior']} {conv['dof']}, {rewards.shape[0]} trials) | {counts} "
+        f"| {rewards[:, -1].mean():.0f} | {wall / 60:.1f} min |"
+    )
+
+
+def main(runs: list[str]) -> None:
+    print("| configuration | trials >= 900, e1..e10 | mean at last episode | wall time |")
+    print("|---|---|---|---|")
+    for run in runs:
+        print(row(Path(run)))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
