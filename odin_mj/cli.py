@@ -52,6 +52,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="target position from the simulator instead of the camera",
     )
     p.add_argument(
+        "--replace-every",
+        type=int,
+        default=0,
+        metavar="N",
+        help="exploration schedule: re-place the vehicle with a random target error every N "
+        "iterations (0: off, as the paper)",
+    )
+    p.add_argument(
         "--out", default=None, help="output folder (default runs/train/<behavior>-<dof>)"
     )
 
@@ -145,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
             args.seed,
             args.learner,
             args.ground_truth,
+            args.replace_every,
         )
         out = args.out or f"runs/train/{args.behavior}-{args.dof}"
         result = train(cfg, out, args.workers)

@@ -101,13 +101,27 @@ class MissionSim:
         self._place_behind_target()
         return self.perception.sense(self.config.period_s)
 
-    def _place_behind_target(self) -> None:
+    def _place_behind_target(self, offset_body: np.ndarray | None = None) -> None:
         target = self.path.position(self.path_time())
         self.physics.set_target_position_world(target)
         # Heading world +y: body x is world +y, so "5 m behind" is -5 m in world y.
-        self.physics.data.qpos[:3] = target - np.array([0.0, FOLLOW_DISTANCE_M, 0.0])
+        desired = np.array([FOLLOW_DISTANCE_M, 0.0, 0.0])
+        if offset_body is not None:
+            desired = desired + offset_body  # the target's error starts at offset_body
+        rotation = self.physics.rotation_world()
+        self.physics.data.qpos[:3] = target - rotation @ desired
         self.physics.data.qvel[:] = 0.0
         self.physics.forward()
+
+    def replace_vehicle(self, offset_body: np.ndarray) -> Percept:
+        """Put the vehicle at rest where the target's error is `offset_body` (m, body frame).
+
+        Training only (an exploration schedule): the learner keeps meeting large errors.
+        """
+        self.vehicle.reset()
+        self.perception.reset()
+        self._place_behind_target(np.asarray(offset_body, dtype=float))
+        return self.perception.sense(self.config.period_s)
 
     def camera_blind(self) -> bool:
         """True inside the configured target-lost window."""

@@ -14,8 +14,11 @@ import numpy as np
 #: Table I codifies the obstacle centre in [-4, 4] m: returns beyond this are "nothing there".
 SONAR_MAX_RANGE_M = 4.0
 #: A beam counts toward an axis when its unit direction has at least this component along it
-#: (cos 60 deg): the 45-degree beams then count toward both of their axes.
-AXIS_COMPONENT_MIN = 0.5
+#: (cos 41 deg): the six axis beams only. The 45-degree beams then feed the activation (the
+#: nearest return) but no axis: counted toward x, a side wall met by the front-left beam reads
+#: as an obstacle ahead, and in the mission the vehicle backed away from the target for as
+#: long as it ran along that wall (measured on the holdout path).
+AXIS_COMPONENT_MIN = 0.75
 #: Distance over which the activation ramps from 0 to 1 (Table I's divisor of 3 m).
 ACTIVATION_RAMP_M = 3.0
 
@@ -84,7 +87,7 @@ def obstacle_state(
     obstacle along it near 0, which Table I's per-axis critic (``dist = abs(x_o)`` etc.) reads as
     "very close" and would punish that DOF for something it cannot fix. So the centre is
     computed per axis k, from the points of the beams that look substantially along k
-    (``|dir_i[k]| >= 0.5``):
+    (``|dir_i[k]| >= AXIS_COMPONENT_MIN``, the six axis beams):
 
     * ``per_side=True`` (default): those beams are split by the sign of ``dir_i[k]``; each side's
       coordinate is the mean of its ``p_i[k]``, and the axis takes the side nearer the vehicle

@@ -62,6 +62,14 @@ class TrainConfig:
     sizes) or 'sonql-wide' (improved, 32-32 hidden layers)."""
     ground_truth: bool = False
     """Target position from the simulator instead of the camera."""
+    replace_every: int = 0
+    """Exploration schedule: every this many iterations (and at each episode start) the vehicle
+    is put back at rest with a random target error, uniform in +-`replace_offset_m` along the
+    learning DOFs (obstacle avoidance: at a random place in the pool), so the learner meets the
+    states a good policy never reaches. 0: off (Fig. 11 runs as the paper: start at the desired
+    location, no re-placement)."""
+    replace_offset_m: float = 2.5
+    """Half-range of the random error of `replace_every` (m); 2.5 m keeps the target in view."""
 
     def __post_init__(self) -> None:
         if self.behavior not in BEHAVIORS:
@@ -159,7 +167,12 @@ def run_episode(
     total = 0.0
     if cfg.behavior == "target-following":
         prev = sim.reset(path_time0=float(rng.uniform(0.0, sim.path.period)))
-        for _ in range(cfg.iterations):
+        mask = np.zeros(3)
+        mask[dofs] = 1.0
+        for i in range(cfg.iterations):
+            if cfg.replace_every and i % cfg.replace_every == 0:
+                offset = rng.uniform(-cfg.replace_offset_m, cfg.replace_offset_m, 3) * mask
+                prev = sim.replace_vehicle(offset)
             response = behavior.respond(
                 prev.target.error, prev.target.velocity, prev.target.activation, explore=True
             )
@@ -200,7 +213,10 @@ def run_episode(
     restart()
     prev = sim.step(np.zeros(3))
     stuck = 0
-    for _ in range(cfg.iterations):
+    for i in range(cfg.iterations):
+        if cfg.replace_every and i and i % cfg.replace_every == 0:
+            restart()
+            prev = sim.step(np.zeros(3))
         response = behavior.respond(prev.obstacle.centre, 1.0, explore=True)
         command = response.velocity
         new = sim.step(command)

@@ -49,19 +49,26 @@ def test_wall_in_front() -> None:
     # Wall plane x = 2.3: front hits (2.3, 0, 0); the diagonals hit (2.3, +-2.3, 0).
     ranges = _scan(front=2.0, front_left=DIAG_TO_WALL_AT_2_3, front_right=DIAG_TO_WALL_AT_2_3)
     s = _state(ranges)
-    # x: mean of the three forward-looking points = 2.3. y: sides +2.3 and -2.3 tie, the
-    # positive side is kept. z: nothing along it -> +4.
-    np.testing.assert_allclose(s.centre, [2.3, 2.3, 4.0])
-    np.testing.assert_allclose(s.axis_distance, [2.3, 2.3, 4.0])
+    # x: the front beam's point, 2.3. The 45-degree beams count toward no axis (they only feed
+    # the activation), so y and z have nothing along them -> +4.
+    np.testing.assert_allclose(s.centre, [2.3, 4.0, 4.0])
+    np.testing.assert_allclose(s.axis_distance, [2.3, 4.0, 4.0])
     assert s.nearest_m == pytest.approx(2.3)
     assert s.activation == pytest.approx((4.0 - 2.3) / 3.0)  # 0.5667
     assert s.n_returns == 3
 
 
-def test_wall_in_front_plain_per_axis_mean_cancels_on_y() -> None:
+def test_wall_in_front_plain_per_axis_mean_leaves_y_free() -> None:
     ranges = _scan(front=2.0, front_left=DIAG_TO_WALL_AT_2_3, front_right=DIAG_TO_WALL_AT_2_3)
     s = _state(ranges, per_side=False)
-    np.testing.assert_allclose(s.centre, [2.3, 0.0, 4.0], atol=1e-12)
+    np.testing.assert_allclose(s.centre, [2.3, 4.0, 4.0], atol=1e-12)
+
+
+def test_side_wall_seen_by_a_diagonal_beam_is_no_obstacle_ahead() -> None:
+    # Wall y = 2.3 on the left: left beam -> (0, 2.3, 0); front-left -> (2.3, 2.3, 0).
+    s = _state(_scan(left=2.0, front_left=DIAG_TO_WALL_AT_2_3))
+    np.testing.assert_allclose(s.centre, [4.0, 2.3, 4.0])
+    assert s.nearest_m == pytest.approx(2.3)
 
 
 def test_corner_front_and_right() -> None:
@@ -72,8 +79,8 @@ def test_corner_front_and_right() -> None:
         front=2.0, right=1.5, front_right=1.8 * math.sqrt(2.0) - 0.3, front_left=DIAG_TO_WALL_AT_2_3
     )
     s = _state(ranges)
-    # x: (2.3 + 1.8 + 2.3) / 3; y: +side 2.3, -side mean(-1.8, -1.8) = -1.8 is nearer.
-    np.testing.assert_allclose(s.centre, [6.4 / 3.0, -1.8, 4.0])
+    # x: the front beam, 2.3; y: the right beam, -1.8 (the diagonals count toward no axis).
+    np.testing.assert_allclose(s.centre, [2.3, -1.8, 4.0])
     assert s.nearest_m == pytest.approx(1.8)
     assert s.activation == pytest.approx((4.0 - 1.8) / 3.0)  # 0.7333
     assert s.n_returns == 4
