@@ -35,12 +35,15 @@ def compare(seconds: float, seeds: int, target_path: str, weights, out, config) 
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runs: dict[str, list[dict]] = {}
-    for name in COORDINATORS:
-        runs[name] = [
-            _flat(run_mission(seconds, name, seed, target_path, weights, None, False, config))
-            for seed in range(seeds)
-        ]
+    from tqdm import tqdm
+
+    runs: dict[str, list[dict]] = {name: [] for name in COORDINATORS}
+    jobs = [(name, seed) for name in COORDINATORS for seed in range(seeds)]
+    for name, seed in tqdm(jobs, desc="compare", unit="mission"):
+        metrics = run_mission(
+            seconds, name, seed, target_path, weights, None, False, config, progress=False
+        )
+        runs[name].append(_flat(metrics))
     summary = {
         name: {
             k: {

@@ -119,8 +119,9 @@ def inset(
 
 
 def put_text(frame: np.ndarray, text: str, origin: tuple[int, int], scale: float = 0.45) -> None:
-    """Draw white text with a dark outline, in place."""
-    cv2.putText(frame, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(
-        frame, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA
-    )
+    """Draw white text on a dark box (legible after video compression), in place."""
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    (w, h), base = cv2.getTextSize(text, font, scale, 1)
+    x, y = origin
+    cv2.rectangle(frame, (x - 3, y - h - 3), (x + w + 3, y + base + 1), (20, 30, 40), -1)
+    cv2.putText(frame, text, origin, font, scale, (255, 255, 255), 1, cv2.LINE_AA)

@@ -57,9 +57,7 @@ def run_mission(
     agent = load_agent(weights, coordinator)
     sim = MissionSim(config, seed=seed)
     rng = np.random.default_rng(seed)
-    # Seed 0 starts where the vehicle's keyframe is (the path's t = 0); other seeds start at a
-    # random point of the path, so `compare --seeds N` sees different situations.
-    t0 = 0.0 if seed == 0 else float(rng.uniform(0.0, sim.path.period))
+    t0 = 0.0 if seed == 0 else cruise_start_time(sim.path, rng)
     percept = sim.reset(path_time0=t0)
     n = int(round(seconds / config.period_s))
     log: dict[str, list] = {
@@ -88,6 +86,11 @@ def run_mission(
         range(n), desc=f"mission {coordinator}", unit="s", disable=not progress, leave=False
     ):
         decision = agent.act(percept)
+        # The set-point is the coordinated velocity scaled by the coordinated activation
+        # (the paper is silent): a partly active response moves the vehicle partly, as in
+        # training, where the command is the behavior's v * a. Measured alternative (the
+        # unscaled v): the hybrid lost the target more often when obstacle avoidance alone was
+        # active (compare, 3 seeds: visible 0.74 against 1.00).
         command = decision.command.velocity * decision.command.activation
         new = sim.step(command)
         if learn:
@@ -125,6 +128,22 @@ def run_mission(
         chase.close()
     sim.close()
     return metrics
+
+
+def cruise_start_time(path, rng: np.random.Generator) -> float:  # noqa: ANN001
+    """A random start time along `path` where the target cruises in mid-pool.
+
+    Seed 0 starts where the vehicle's keyframe is (the path's t = 0); other seeds start at a
+    random point of the path, so `compare --seeds N` sees different situations, but never with
+    the vehicle put down against a wall or the floor (the target within 5 m of the centre line
+    in x and above z = -4.5 m), where a mission could not begin.
+    """
+    for _ in range(1000):
+        t0 = float(rng.uniform(0.0, path.period))
+        p = path.position(t0)
+        if abs(p[0]) <= 5.0 and p[2] >= -4.5:
+            return t0
+    return 0.0
 
 
 def mission_metrics(
