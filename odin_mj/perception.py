@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from odin_mj.values import frozen_array as _frozen
+
 #: Where the target should sit in the body frame: 5 m ahead on the optical axis (section IV).
 DESIRED_TARGET_POSITION_BODY = np.array([5.0, 0.0, 0.0])
 DESIRED_TARGET_POSITION_BODY.setflags(write=False)
@@ -32,13 +34,6 @@ DESIRED_TARGET_POSITION_BODY.setflags(write=False)
 TARGET_ERROR_LIMIT_M = 3.0
 #: Table II: the target velocity estimate is codified in [-0.3, 0.3] m/s.
 TARGET_VELOCITY_LIMIT_MPS = 0.3
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    """A read-only float copy, so a value object cannot be changed behind its holder's back."""
-    out = np.array(a, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 # --------------------------------------------------------------------------------------------

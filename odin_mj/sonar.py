@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from odin_mj.values import frozen_array as _frozen
+
 #: Table I codifies the obstacle centre in [-4, 4] m: returns beyond this are "nothing there".
 SONAR_MAX_RANGE_M = 4.0
 #: A beam counts toward an axis when its unit direction has at least this component along it
@@ -21,12 +23,6 @@ SONAR_MAX_RANGE_M = 4.0
 AXIS_COMPONENT_MIN = 0.75
 #: Distance over which the activation ramps from 0 to 1 (Table I's divisor of 3 m).
 ACTIVATION_RAMP_M = 3.0
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    out = np.array(a, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: element-wise array comparison is not a bool
