@@ -71,7 +71,7 @@ class MissionSim:
         self.vehicle = Vehicle(self.physics, config.controller, ControllerConfig())
         self.perception = Perception(self.physics, config.perception, seed)
         self.path = path if path is not None else load_path(config.target_path)
-        self.periods_per_step = max(1, round(config.period_s / self.vehicle.control_period_s))
+        self.ticks_per_period = max(1, round(config.period_s / self.vehicle.control_period_s))
         if config.failed_thruster is not None:
             self.vehicle.fail_thruster(config.failed_thruster)
         self.path_time0 = 0.0
@@ -135,9 +135,9 @@ class MissionSim:
             raise ValueError(f"velocity command must be 3 finite values, got {velocity!r}")
         self.vehicle.setpoint_body = np.clip(velocity, -1.0, 1.0) * MAX_SPEED_MPS
         # The target's positions at every control tick of the period, in one evaluation.
-        ticks = self.path_time() + self.vehicle.control_period_s * np.arange(self.periods_per_step)
+        ticks = self.path_time() + self.vehicle.control_period_s * np.arange(self.ticks_per_period)
         targets = self.path.position(ticks)
-        for k in range(self.periods_per_step):
+        for k in range(self.ticks_per_period):
             self.physics.set_target_position_world(targets[k])
             self.vehicle.control_step()
             touching = self.physics.pool_contacts() > 0
