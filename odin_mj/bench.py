@@ -141,7 +141,7 @@ def bench_perception(n: int = 100) -> dict:
 
     def sense() -> None:
         for _ in range(n):
-            physics._sensor_stale = True  # force the sonar rays to be cast each time
+            physics.invalidate_sensors()  # cast the sonar rays each time
             perception.sense()
 
     t_detect = _best_of(detect, 3) / n

@@ -145,15 +145,15 @@ def main(argv: list[str] | None = None) -> int:
         from odin_mj.training import TrainConfig, train
 
         cfg = TrainConfig(
-            args.behavior,
-            args.dof,
-            args.trials,
-            args.episodes,
-            args.iterations,
-            args.seed,
-            args.learner,
-            args.ground_truth,
-            args.replace_every,
+            behavior=args.behavior,
+            dof=args.dof,
+            trials=args.trials,
+            episodes=args.episodes,
+            iterations=args.iterations,
+            seed=args.seed,
+            learner=args.learner,
+            ground_truth=args.ground_truth,
+            replace_every=args.replace_every,
         )
         out = args.out or f"runs/train/{args.behavior}-{args.dof}"
         result = train(cfg, out, args.workers)

@@ -116,7 +116,8 @@ class MissionSim:
     def replace_vehicle(self, offset_body: np.ndarray) -> Percept:
         """Put the vehicle at rest where the target's error is `offset_body` (m, body frame).
 
-        Training only (an exploration schedule): the learner keeps meeting large errors.
+        Training only: the exploration schedule (the learner keeps meeting large errors) and
+        the lost-target reset (zero offset).
         """
         self.vehicle.reset()
         self.perception.reset()
@@ -151,10 +152,7 @@ class MissionSim:
             if self._unseen >= self.config.lost_reset_periods:
                 self.lost_resets += 1
                 self._unseen = 0
-                self.vehicle.reset()
-                self.perception.reset()
-                self._place_behind_target()
-                percept = self.perception.sense(self.config.period_s)
+                percept = self.replace_vehicle(np.zeros(3))
         return percept
 
     def close(self) -> None:

@@ -81,7 +81,6 @@ class OdinPhysics(dm_mujoco.Physics):
         pool = [mujoco.mj_name2id(m, obj.mjOBJ_GEOM, g) for g in names.POOL_GEOMS]
         self._pool_geoms = np.array([g for g in pool if g >= 0])
         self._pool_geom_set = frozenset(self._pool_geoms.tolist())
-        self._sensor_time = np.nan
         self._sensor_stale = True
         self._transducer_sites = np.array(
             [mujoco.mj_name2id(m, obj.mjOBJ_SITE, s) for s in names.SONAR_TRANSDUCERS]
@@ -110,19 +109,21 @@ class OdinPhysics(dm_mujoco.Physics):
             mujoco.mj_step(m, self.data.ptr, nstep)
         finally:
             m.opt.disableflags = flags
+        self._sensor_stale = True
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise PhysicsError(f"non-finite state at t = {self.data.time:.3f} s")
 
     def refresh_sensors(self) -> None:
-        """Evaluate all sensors at the current state (one mj_forward), once per sim time."""
-        if self._sensor_time != self.data.time or self._sensor_stale:
-            mujoco.mj_forward(self.model.ptr, self.data.ptr)
-            self._sensor_time = float(self.data.time)
-            self._sensor_stale = False
+        """Evaluate all sensors at the current state (one mj_forward) if anything moved since."""
+        if self._sensor_stale:
+            self.forward()
+
+    def invalidate_sensors(self) -> None:
+        """Mark the sensor readings stale (after editing the state by hand)."""
+        self._sensor_stale = True
 
     def forward(self) -> None:  # noqa: D102 (dm_control's; also marks sensors fresh)
         super().forward()
-        self._sensor_time = float(self.data.time)
         self._sensor_stale = False
 
     # ------------------------------------------------------------------ vehicle state

@@ -139,22 +139,20 @@ def _episode_rng(seed: int, episode: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, 7, episode]))
 
 
-def _new_behavior(cfg: TrainConfig, seed: int):
+def _behavior_class(cfg: TrainConfig):
     from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 
-    cls = (
+    return (
         TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
     )
-    return cls(_nql_config(cfg), seed, DOFS[cfg.dof])
+
+
+def _new_behavior(cfg: TrainConfig, seed: int):
+    return _behavior_class(cfg)(_nql_config(cfg), seed, DOFS[cfg.dof])
 
 
 def _load_behavior(cfg: TrainConfig, path: Path):
-    from odin_mj.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
-
-    cls = (
-        TargetFollowingBehavior if cfg.behavior == "target-following" else ObstacleAvoidanceBehavior
-    )
-    return cls.load(path, expected_config=_nql_config(cfg))
+    return _behavior_class(cfg).load(path, expected_config=_nql_config(cfg))
 
 
 def run_episode(
@@ -204,19 +202,18 @@ def run_episode(
         return total
 
     # Obstacle avoidance: start somewhere in the pool, often near a wall or the floor.
-    def restart() -> None:
+    def restart():  # the first percept, after one period at rest
         sim.reset()
         low, high = np.array([-7.3, -9.3, -7.3]), np.array([7.3, 9.3, -0.7])
         sim.physics.data.qpos[:3] = rng.uniform(low, high)
         sim.physics.forward()
+        return sim.step(np.zeros(3))
 
-    restart()
-    prev = sim.step(np.zeros(3))
+    prev = restart()
     stuck = 0
     for i in range(cfg.iterations):
         if cfg.replace_every and i and i % cfg.replace_every == 0:
-            restart()
-            prev = sim.step(np.zeros(3))
+            prev = restart()
         response = behavior.respond(prev.obstacle.centre, 1.0, explore=True)
         command = response.velocity
         new = sim.step(command)
@@ -228,8 +225,7 @@ def run_episode(
         # `STUCK_RESET_PERIODS` periods touching the pool, restart somewhere else.
         stuck = stuck + 1 if sim.physics.pool_contacts() else 0
         if stuck >= STUCK_RESET_PERIODS:
-            restart()
-            new = sim.step(np.zeros(3))
+            new = restart()
             stuck = 0
         if trace is not None:
             d = dofs[0]
