@@ -27,6 +27,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _key_json_value(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected FIELD=JSON, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        raise argparse.ArgumentTypeError(f"value of {key} is not JSON: {value!r}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="odin-mj", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -46,6 +56,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--learner", choices=["sonql-wide", "sonql", "paper"], default="sonql-wide")
+    p.add_argument(
+        "--learner-set",
+        action="append",
+        default=[],
+        type=_key_json_value,
+        metavar="FIELD=JSON",
+        help="replace one NQLConfig field of the preset, e.g. replay_priority=0 or "
+        "hidden=[64,64] (repeatable)",
+    )
     p.add_argument(
         "--ground-truth",
         action="store_true",
@@ -133,7 +152,16 @@ def _mission_config(args: argparse.Namespace):
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    except (ValueError, OSError) as exc:  # bad input (WeightsError is a ValueError): no traceback
+        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "rollout":
         from odin_mj.rollout import run_rollout
 
@@ -154,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             learner=args.learner,
             ground_truth=args.ground_truth,
             replace_every=args.replace_every,
+            learner_overrides=dict(args.learner_set),
         )
         out = args.out or f"runs/train/{args.behavior}-{args.dof}"
         result = train(cfg, out, args.workers)

@@ -13,6 +13,10 @@ _KEYS = (
     "tracking_rmse_x",
     "tracking_rmse_y",
     "tracking_rmse_z",
+    "tracking_rmse_free_water_x",
+    "tracking_rmse_free_water_y",
+    "tracking_rmse_free_water_z",
+    "free_water_fraction",
     "target_visible_fraction",
     "collisions",
     "min_clearance_m",
@@ -25,8 +29,17 @@ _KEYS = (
 def _flat(m: dict) -> dict:
     return {
         **{f"tracking_rmse_{k}": v for k, v in m["tracking_rmse_m"].items()},
+        **{f"tracking_rmse_free_water_{k}": v for k, v in m["tracking_rmse_free_water_m"].items()},
         **{k: m[k] for k in _KEYS if k in m},
     }
+
+
+def _mean_std(values: list) -> dict:
+    """Mean and spread over runs; a run without the value (None: no free water) is left out."""
+    known = [v for v in values if v is not None]
+    if not known:
+        return {"mean": None, "std": None}
+    return {"mean": float(np.mean(known)), "std": float(np.std(known))}
 
 
 def compare(seconds: float, seeds: int, target_path: str, weights, out, config) -> str:  # noqa: ANN001
@@ -44,16 +57,7 @@ def compare(seconds: float, seeds: int, target_path: str, weights, out, config) 
             seconds, name, seed, target_path, weights, None, False, config, progress=False
         )
         runs[name].append(_flat(metrics))
-    summary = {
-        name: {
-            k: {
-                "mean": float(np.mean([r[k] for r in rs])),
-                "std": float(np.std([r[k] for r in rs])),
-            }
-            for k in _KEYS
-        }
-        for name, rs in runs.items()
-    }
+    summary = {name: {k: _mean_std([r[k] for r in rs]) for k in _KEYS} for name, rs in runs.items()}
     (out / "compare.json").write_text(
         json.dumps(
             {
@@ -68,7 +72,12 @@ def compare(seconds: float, seeds: int, target_path: str, weights, out, config) 
     )
     lines = ["| metric | " + " | ".join(runs) + " |", "|---" * (len(runs) + 1) + "|"]
     for k in _KEYS:
-        cells = [f"{summary[n][k]['mean']:.3g} ± {summary[n][k]['std']:.2g}" for n in runs]
+        cells = [
+            "n/a"
+            if summary[n][k]["mean"] is None
+            else f"{summary[n][k]['mean']:.3g} ± {summary[n][k]['std']:.2g}"
+            for n in runs
+        ]
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     (out / "compare.md").write_text(

@@ -28,11 +28,14 @@ from typing import Protocol
 
 import numpy as np
 
+from odin_mj.sonar import ACTIVATION_RAMP_M, SONAR_MAX_RANGE_M
+
 __all__ = [
     "COORDINATORS",
     "BehaviorResponse",
     "Coordinator",
     "HybridCoordinator",
+    "SUBSUMPTION_THRESHOLD",
     "SchemaCoordinator",
     "SubsumptionCoordinator",
     "hybrid_node",
@@ -131,20 +134,39 @@ class HybridCoordinator:
         return merged
 
 
+#: Activation above which obstacle avoidance takes over under subsumption: the activation of a
+#: return at Table I's safe distance, 3.2 m, i.e. (4 m range - 3.2 m) / 3 m ramp = 0.267. Inside
+#: it the avoidance critic stops scoring +1, so that is where the avoidance behavior "fires".
+SUBSUMPTION_THRESHOLD = (SONAR_MAX_RANGE_M - 3.2) / ACTIVATION_RAMP_M
+
+
 @dataclass(frozen=True)
 class SubsumptionCoordinator:
     """Competitive baseline (Brooks' subsumption [2]): the highest-priority behavior whose
-    activation exceeds ``threshold`` wins outright and suppresses all below it."""
+    activation exceeds ``threshold`` wins outright and suppresses all below it.
 
-    threshold: float = 0.0
-    """A behavior is active when its activation is strictly greater than this. 0 means any
-    non-zero activation takes control; target following's activation is 0 or 1 (Table II), so
-    only the graded obstacle avoidance activation (Table I) makes the threshold matter."""
+    Winning outright means full authority: the winner's velocity is passed on with activation 1
+    (``full_authority``), since in a competitive scheme the activation only decides who is in
+    control, not how much of the winner's response reaches the vehicle. (With the winner's own
+    activation kept, a barely active obstacle behavior would both suppress target following and
+    scale the command to almost nothing: the vehicle would stall whenever anything is in sonar
+    range, which is no competitive method, only a broken one.)
+    """
+
+    threshold: float = SUBSUMPTION_THRESHOLD
+    """A behavior is active when its activation is strictly greater than this. Target
+    following's activation is 0 or 1 (Table II), so only the graded obstacle-avoidance
+    activation makes the threshold matter; see ``SUBSUMPTION_THRESHOLD``."""
+
+    full_authority: bool = True
+    """Pass the winner on with activation 1 (True) or with its own activation (False)."""
 
     def coordinate(self, responses: Sequence[BehaviorResponse]) -> BehaviorResponse:
-        """The winner's response unchanged; an idle one when no behavior is active."""
+        """The winner's velocity; an idle response when no behavior is active."""
         for response in responses:
             if response.activation > self.threshold:
+                if self.full_authority:
+                    return BehaviorResponse(response.velocity, 1.0)
                 return response
         return BehaviorResponse.idle()
 

@@ -56,7 +56,7 @@ _MAGIC = b"ODIN-NQL-CHECKPOINT v1\n"
 _FORMAT_VERSION = 1
 
 
-class WeightsError(Exception):
+class WeightsError(ValueError):
     """A checkpoint file is missing, truncated, corrupt or does not match the expected model."""
 
 

@@ -73,6 +73,7 @@ def run_mission(
             "command",
             "clearance",
             "obstacle_centre",
+            "desired_clearance",
         )
     }
     frames: list[np.ndarray] = []
@@ -108,6 +109,7 @@ def run_mission(
         log["obstacle_centre"].append(new.obstacle.centre.tolist())
         log["command"].append(command.tolist())
         log["clearance"].append(clearance)
+        log["desired_clearance"].append(desired_clearance_m(sim.physics))
         if video:
             frames.append(_video_frame(chase.render(), new, decision, sim))
         percept = new
@@ -146,6 +148,29 @@ def cruise_start_time(path, rng: np.random.Generator) -> float:  # noqa: ANN001
     return 0.0
 
 
+#: Pool faces that the sonars see (the water surface, z = 0, is not one), world frame, metres.
+_WALLS_LOW = np.array([-8.0, -10.0, -8.0])
+_WALLS_HIGH_XY = np.array([8.0, 10.0])
+
+
+def desired_clearance_m(physics) -> float:  # noqa: ANN001
+    """Hull clearance from the walls and the floor of the vehicle's desired position.
+
+    The desired position is where the vehicle would be with the target at x = 5, y = 0, z = 0 in
+    its body frame (its current attitude kept). When this clearance is below Table I's safe
+    distance (3.2 m), obstacle avoidance holds the vehicle short of it by design (Figs. 14-15).
+    """
+    from odin_mj.params import HULL_RADIUS
+
+    desired = physics.target_position_world() - physics.rotation_world() @ np.array([5.0, 0, 0])
+    faces = np.concatenate([desired - _WALLS_LOW, _WALLS_HIGH_XY - desired[:2]])
+    return float(faces.min() - HULL_RADIUS)
+
+
+#: Table I's safe distance (m): beyond it the obstacle-avoidance critic scores +1.
+FREE_WATER_CLEARANCE_M = 3.2
+
+
 def mission_metrics(
     log: dict, coordinator: str, seconds: float, collisions: int, min_clearance: float
 ) -> dict:
@@ -157,12 +182,22 @@ def mission_metrics(
     # Jerk of the commanded velocity: third difference of the command's integral, i.e. the
     # second difference of the command (m/s^3 at the 1 s period).
     jerk = np.diff(cmd * (1 / 3), n=2, axis=0)
+    # Free water: periods whose desired position is farther than Table I's safe distance from
+    # every wall and the floor, so that obstacle avoidance has no cause to hold the vehicle back.
+    free = np.array(log["desired_clearance"]) > FREE_WATER_CLEARANCE_M
+    rmse_free = (
+        {k: float(np.sqrt(np.mean(err[free, i] ** 2))) for i, k in enumerate("xyz")}
+        if free.any()
+        else dict.fromkeys("xyz")  # null: the target never left the walls' reach
+    )
     return {
         "coordinator": coordinator,
         "seconds": seconds,
         "tracking_rmse_m": {
             k: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, k in enumerate("xyz")
         },
+        "tracking_rmse_free_water_m": rmse_free,
+        "free_water_fraction": float(free.mean()),
         "target_visible_fraction": float(vis.mean()),
         "collisions": int(collisions),
         "min_clearance_m": float(min_clearance),

@@ -17,13 +17,13 @@ waypoint.)
 
 Shipped paths live in ``odin_mj/data/paths`` (``load_shipped_path("default")``):
 
-* ``default.csv`` (period 205.1 s) starts at (0, 2, -4) with an 8 s dwell, takes the target to
+* ``default.csv`` (period 241.5 s) starts at (0, 2, -4) with a 9.2 s dwell, takes the target to
   x = 7.45 (the following vehicle, 5 m behind along y, meets the right wall x = +8) and to
-  z = -7.4 (it meets the floor), with 8 s dwells at both, as in the paper's Figs. 14-15;
-  y stays in [2, 6.7], z in [-7.4, -3.0]; speed 0-0.19 m/s.
-* ``holdout.csv`` (period 179.2 s) has the same start and limits and a different shape: floor
+  z = -7.4 (it meets the floor), with 9.2 s dwells at both, as in the paper's Figs. 14-15;
+  y stays in [2, 5.5], z in [-7.4, -3.0]; speed 0-0.19 m/s.
+* ``holdout.csv`` (period 218.75 s) has the same start and limits and a different shape: floor
   first (z = -7.4 at x = -2), then the left wall (x = -7.45) at mid-depth, then back along the
-  shallow side (z >= -2.6); x in [-7.45, 0], y in [1.4, 6.7]. It is for checking that nothing
+  shallow side (z >= -2.6); x in [-7.45, 0], y in [1.8, 5.5]. It is for checking that nothing
   was tuned on the default path.
 """
 

@@ -70,6 +70,9 @@ class TrainConfig:
     location, no re-placement)."""
     replace_offset_m: float = 2.5
     """Half-range of the random error of `replace_every` (m); 2.5 m keeps the target in view."""
+    learner_overrides: dict = dataclasses.field(default_factory=dict)
+    """NQLConfig fields replaced on top of the `learner` preset, JSON values (lists for tuples),
+    e.g. {"replay_priority": 0.0, "hidden": [64, 64]}: simulator ablations without new presets."""
 
     def __post_init__(self) -> None:
         if self.behavior not in BEHAVIORS:
@@ -81,6 +84,7 @@ class TrainConfig:
         for name in ("trials", "episodes", "iterations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1")
+        _nql_config(self)  # unknown or invalid learner overrides fail here, before any work
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -90,11 +94,18 @@ def _nql_config(cfg: TrainConfig):
     from odin_mj.nql import NQLConfig
 
     preset = "target_following" if cfg.behavior == "target-following" else "obstacle_avoidance"
+    fields = {f.name for f in dataclasses.fields(NQLConfig)}
+    unknown = sorted(set(cfg.learner_overrides) - fields)
+    if unknown:
+        raise ValueError(f"unknown learner overrides {unknown}; NQLConfig fields: {sorted(fields)}")
+    overrides = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in cfg.learner_overrides.items()
+    }
     if cfg.learner == "paper":
-        return NQLConfig.paper(preset)
+        return NQLConfig.paper(preset, **overrides)
     if cfg.learner == "sonql":
-        return NQLConfig.sonql(preset)
-    return NQLConfig.sonql(preset, hidden=WIDE_HIDDEN)
+        return NQLConfig.sonql(preset, **overrides)
+    return NQLConfig.sonql(preset, **{"hidden": WIDE_HIDDEN, **overrides})
 
 
 def training_path(dof: str):

@@ -9,12 +9,14 @@ from hypothesis import strategies as st
 
 from odin_mj.coordination import (
     COORDINATORS,
+    SUBSUMPTION_THRESHOLD,
     BehaviorResponse,
     HybridCoordinator,
     SchemaCoordinator,
     SubsumptionCoordinator,
     hybrid_node,
 )
+from odin_mj.sonar import ACTIVATION_RAMP_M, SONAR_MAX_RANGE_M
 
 V_D = np.array([0.0, 0.6, 0.0])
 V_ND = np.array([0.8, 0.0, 0.0])
@@ -71,11 +73,23 @@ def test_chain_follows_priority_order() -> None:
 
 
 def test_subsumption_highest_active_wins_outright() -> None:
-    oa, tf = response([0, 0.5, 0], 0.2), response([1, 0, 0], 1.0)
-    assert SubsumptionCoordinator().coordinate([oa, tf]) is oa
-    assert SubsumptionCoordinator(threshold=0.5).coordinate([oa, tf]) is tf
+    oa, tf = response([0, 0.5, 0], 0.3), response([1, 0, 0], 1.0)
+    out = SubsumptionCoordinator().coordinate([oa, tf])
+    np.testing.assert_allclose(out.velocity, oa.velocity)
+    assert out.activation == 1.0  # full authority: the winner's whole velocity reaches the vehicle
+    assert SubsumptionCoordinator(full_authority=False).coordinate([oa, tf]) is oa
+    assert SubsumptionCoordinator(threshold=0.5).coordinate([oa, tf]).velocity[0] == 1.0
     idle = SubsumptionCoordinator(threshold=0.5).coordinate([oa])
     assert idle.activation == 0.0 and not idle.velocity.any()
+
+
+def test_subsumption_threshold_is_the_activation_at_the_safe_distance() -> None:
+    # An obstacle at Table I's 3.2 m gives the activation the threshold names: closer ones fire.
+    assert SUBSUMPTION_THRESHOLD == pytest.approx((SONAR_MAX_RANGE_M - 3.2) / ACTIVATION_RAMP_M)
+    below, above = response([0, 1, 0], SUBSUMPTION_THRESHOLD), response([0, 1, 0], 0.27)
+    tf = response([1, 0, 0], 1.0)
+    assert SubsumptionCoordinator().coordinate([below, tf]).velocity[0] == 1.0
+    assert SubsumptionCoordinator().coordinate([above, tf]).velocity[1] == 1.0
 
 
 def test_schema_is_weighted_vector_sum() -> None:
@@ -91,8 +105,9 @@ def test_schema_is_weighted_vector_sum() -> None:
 
 def test_registry_names_the_three_coordinators() -> None:
     assert set(COORDINATORS) == {"hybrid", "subsumption", "schema"}
-    for cls in COORDINATORS.values():
-        assert cls().coordinate([response([0.1, 0, 0], 0.5)]).activation == pytest.approx(0.5)
+    for name, cls in COORDINATORS.items():
+        out = cls().coordinate([response([0.1, 0, 0], 0.5)])
+        assert out.activation == pytest.approx(1.0 if name == "subsumption" else 0.5)
 
 
 def test_response_rejects_out_of_range_values() -> None:

@@ -74,3 +74,31 @@ def test_missing_truncated_or_mismatched_weights_fail_clearly(tmp_path):
     shutil.copy(WEIGHTS_DIR / TARGET_WEIGHTS, tmp_path / OBSTACLE_WEIGHTS)
     with pytest.raises(WeightsError):
         load_agent(tmp_path)  # a file of the other behavior
+
+
+def test_desired_clearance_is_the_hull_gap_of_the_position_5_m_behind_the_target() -> None:
+    from odin_mj.physics import OdinPhysics
+    from odin_mj.run_mission import desired_clearance_m
+
+    physics = OdinPhysics.from_pool()
+    physics.reset_to_neutral()  # heading world +y: body x = world y
+    physics.set_target_position_world(np.array([7.45, 2.0, -4.0]))
+    physics.forward()
+    # Desired position (7.45, -3, -4): 0.55 m from the right wall, minus the 0.3 m hull.
+    assert desired_clearance_m(physics) == pytest.approx(0.25, abs=1e-6)
+    physics.set_target_position_world(np.array([0.0, 2.0, -4.0]))
+    physics.forward()
+    assert desired_clearance_m(physics) == pytest.approx(3.7, abs=1e-6)  # floor 4 m below
+
+
+def test_compare_writes_a_table_of_every_coordinator(tmp_path) -> None:
+    assert main(["compare", "--seconds", "4", "--seeds", "1", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "compare.json").read_text())
+    assert set(data["summary"]) == {"hybrid", "subsumption", "schema"}
+    for name, rows in data["runs"].items():
+        assert len(rows) == 1
+        for key, stat in data["summary"][name].items():
+            value = rows[0][key]
+            assert stat["mean"] == (None if value is None else pytest.approx(value))
+    table = (tmp_path / "compare.md").read_text()
+    assert "| tracking_rmse_free_water_y |" in table and "| mean_jerk |" in table

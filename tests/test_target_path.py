@@ -90,8 +90,8 @@ def test_shipped_paths_respect_the_mission_constraints(name: str) -> None:
 
 
 def test_default_path_reaches_the_right_wall_and_holdout_the_left() -> None:
-    x_default = load_shipped_path("default").position(np.linspace(0.0, 205.1, 4001))[:, 0]
-    x_holdout = load_shipped_path("holdout").position(np.linspace(0.0, 179.2, 4001))[:, 0]
+    x_default = load_shipped_path("default").position(np.linspace(0.0, 241.5, 4001))[:, 0]
+    x_holdout = load_shipped_path("holdout").position(np.linspace(0.0, 218.75, 4001))[:, 0]
     assert 7.3 <= x_default.max() <= 7.6
     assert -7.6 <= x_holdout.min() <= -7.3
     assert shipped_path_file("default").read_text().splitlines()[0] == "t,x,y,z"

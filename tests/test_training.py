@@ -49,3 +49,39 @@ def test_resuming_equals_an_uninterrupted_run(tmp_path):
     a = (tmp_path / "whole" / "trials" / "trial_00.ckpt").read_bytes()
     b = (tmp_path / "resumed" / "trials" / "trial_00.ckpt").read_bytes()
     assert len(a) > 0 and len(b) > 0
+
+
+def test_learner_overrides_replace_preset_fields_and_bad_ones_fail(tmp_path, capsys):
+    import pytest
+
+    from odin_mj.training import _nql_config
+
+    cfg = TrainConfig(learner_overrides={"replay_priority": 0.0, "hidden": [8, 8]})
+    nql = _nql_config(cfg)
+    assert nql.replay_priority == 0.0 and nql.hidden == (8, 8)
+    assert nql.optimizer == "adam"  # the rest of the sonql-wide preset is kept
+    assert _nql_config(TrainConfig()).hidden == (32, 32)
+    with pytest.raises(ValueError, match="unknown learner overrides"):
+        TrainConfig(learner_overrides={"no_such_field": 1})
+    with pytest.raises(ValueError, match="epsilon"):
+        TrainConfig(learner_overrides={"epsilon": 2.0})
+    # The CLI reports a bad override without a traceback, before any work.
+    assert main(["train", "target-following", "--learner-set", "hiden=[4]", "--out", str(tmp_path)])
+    assert "unknown learner overrides" in capsys.readouterr().err
+    assert not (tmp_path / "convergence.json").exists()
+
+
+def test_resume_accepts_the_same_overrides(tmp_path):
+    cfg = TrainConfig(
+        "obstacle-avoidance",
+        "all",
+        trials=1,
+        episodes=1,
+        iterations=5,
+        learner_overrides={"hidden": [6, 4]},
+    )
+    from odin_mj.training import train
+
+    first = train(cfg, tmp_path)
+    again = train(cfg, tmp_path)  # JSON round trip of the overrides: the same configuration
+    assert first["trials"] == again["trials"]
