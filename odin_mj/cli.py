@@ -57,6 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--learner", choices=["sonql-wide", "sonql", "paper"], default="sonql-wide")
     p.add_argument(
+        "--velocity-input",
+        choices=["water", "relative"],
+        default="water",
+        help="Table II's target-speed input: through the water (default) or relative to ODIN",
+    )
+    p.add_argument(
         "--learner-set",
         action="append",
         default=[],
@@ -182,6 +188,7 @@ def _run(args: argparse.Namespace) -> int:
             learner=args.learner,
             ground_truth=args.ground_truth,
             replace_every=args.replace_every,
+            velocity_input=args.velocity_input,
             learner_overrides=dict(args.learner_set),
         )
         out = args.out or f"runs/train/{args.behavior}-{args.dof}"

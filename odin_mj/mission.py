@@ -203,11 +203,41 @@ class BehaviorAgent:
         self.coordinator = COORDINATORS[coordinator]()
 
     def act(self, percept: Percept, explore: bool = False) -> AgentStep:
-        o = self.obstacle.respond(percept.obstacle.centre, percept.obstacle.activation, explore)
-        t = self.target.respond(
-            percept.target.error, percept.target.velocity, percept.target.activation, explore
+        """Both behaviors' responses to one percept and the coordinated response."""
+        return self.decide(
+            percept.obstacle.centre,
+            percept.obstacle.activation,
+            percept.target.error,
+            percept.target.velocity,
+            percept.target.activation,
+            explore,
         )
+
+    def decide(
+        self,
+        obstacle_centre: np.ndarray,
+        obstacle_activation: float,
+        target_error: np.ndarray,
+        target_velocity: np.ndarray,
+        target_activation: float,
+        explore: bool = False,
+    ) -> AgentStep:
+        """``act`` on plain values (Tables I-II's inputs), e.g. a dm_env observation's."""
+        o = self.obstacle.respond(obstacle_centre, obstacle_activation, explore)
+        t = self.target.respond(target_error, target_velocity, target_activation, explore)
         return AgentStep(o, t, self.coordinator.coordinate([o, t]))
+
+    @staticmethod
+    def command(step: AgentStep) -> np.ndarray:
+        """The velocity set-point (normalised, body frame) of a decision.
+
+        The coordinated velocity scaled by the coordinated activation (the paper is silent): a
+        partly active response moves the vehicle partly, as in training, where the command is
+        the behavior's v * a. Measured alternative (the unscaled v): the hybrid lost the target
+        more often when obstacle avoidance alone was active (compare, 3 seeds: visible 0.74
+        against 1.00).
+        """
+        return step.command.velocity * step.command.activation
 
     def learn(self, prev: Percept, applied: np.ndarray, new: Percept) -> None:
         """Off-policy updates of both behaviors from the command actually applied."""

@@ -175,6 +175,19 @@ class NQLConfig:
     adam_betas: tuple[float, float] = (0.9, 0.999)
     """Adam's moment decay rates (only with optimizer="adam")."""
 
+    bootstrap: str = "max"
+    """Value of the next state in the TD target. "max": max_a' Q(s', a'), Q-learning (the
+    paper), the value of acting greedily from s' on. "expected": the expectation under the
+    epsilon-greedy policy itself, (1 - epsilon) max_a' Q(s', a') + epsilon mean_a' Q(s', a')
+    (Expected SARSA, van Seijen et al. 2009): the value of the policy that really runs, so the
+    learner counts the random actions still to come, as the accumulated reward of Fig. 11 does.
+    Still off-policy in the replayed samples' actions."""
+
+    lr_decay_updates: int = 0
+    """Harmonic step-size decay: the step size after n updates is step_size / (1 + n / this),
+    so late learning settles instead of moving a converged policy about (half the step size
+    after this many updates). 0: constant step size, as in the paper."""
+
     def __post_init__(self) -> None:
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             raise ValueError(
@@ -200,6 +213,10 @@ class NQLConfig:
             raise ValueError(f"action_gap must lie in [0, 1), got {self.action_gap}")
         if self.replay_size < 0 or self.replay_batch < 1 or self.updates_per_step < 1:
             raise ValueError("need replay_size >= 0, replay_batch >= 1, updates_per_step >= 1")
+        if self.bootstrap not in ("max", "expected"):
+            raise ValueError(f"bootstrap must be 'max' or 'expected', got {self.bootstrap!r}")
+        if self.lr_decay_updates < 0:
+            raise ValueError(f"lr_decay_updates must be >= 0, got {self.lr_decay_updates}")
         if self.replay_priority < 0:
             raise ValueError(f"replay_priority must be >= 0, got {self.replay_priority}")
         if self.replay_replace not in ("fifo", "nearest"):
@@ -656,6 +673,8 @@ class NeuralQLearner:
             max_next = q_next[np.arange(len(best)), best]
         else:
             max_next = q_next.max(axis=1)
+        if cfg.bootstrap == "expected":  # the epsilon-greedy policy's own value
+            max_next = (1.0 - cfg.epsilon) * max_next + cfg.epsilon * q_next.mean(axis=1)
         targets = rewards + cfg.gamma * max_next
 
         acts = self._forward(x)
@@ -690,6 +709,8 @@ class NeuralQLearner:
 
     def _step(self) -> None:
         lr = self.config.step_size
+        if self.config.lr_decay_updates:
+            lr /= 1.0 + self.n_updates / self.config.lr_decay_updates
         g = self._grad_flat
         if self._adam_m is None:
             self._flat -= lr * g  # in place: the numpy views write through to the torch module

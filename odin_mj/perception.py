@@ -369,7 +369,7 @@ class TargetDetector:
 
 
 class AlphaBetaFilter:
-    """Alpha-beta tracker of the target's body-frame position and velocity (Table II input).
+    """Alpha-beta tracker of the target's position and velocity (Table II's speed input).
 
     Standard steady-state alpha-beta filter with a constant-velocity model, per axis:
 
@@ -386,7 +386,9 @@ class AlphaBetaFilter:
     track is dropped (``reset``): position unknown and velocity zero, which is what the behavior
     sees while the target is not visible anyway.
 
-    The velocity is that of the target relative to the vehicle, in the body frame, m/s.
+    The velocity is that of the positions fed in, m/s: ``sensing.Perception`` feeds positions
+    in the navigation frame (so the estimate is the target's velocity through the water) or,
+    with ``velocity_input="relative"``, in the body frame.
     """
 
     def __init__(

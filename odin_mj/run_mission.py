@@ -32,9 +32,13 @@ def load_agent(weights_dir: str | Path = WEIGHTS_DIR, coordinator: str = "hybrid
     weights_dir = Path(weights_dir)
     if not weights_dir.is_dir():
         raise WeightsError(f"weights folder not found: {weights_dir}")
-    target, _ = TargetFollowingBehavior.load(weights_dir / TARGET_WEIGHTS)
+    target, meta = TargetFollowingBehavior.load(weights_dir / TARGET_WEIGHTS)
     obstacle, _ = ObstacleAvoidanceBehavior.load(weights_dir / OBSTACLE_WEIGHTS)
-    return BehaviorAgent(target, obstacle, coordinator)
+    agent = BehaviorAgent(target, obstacle, coordinator)
+    #: The target-speed input the target-following weights were trained on (training's
+    #: --velocity-input, recorded by training/ship_weights.py; "water" when not recorded).
+    agent.velocity_input = str(meta.get("velocity_input", "water"))
+    return agent
 
 
 def run_mission(
@@ -53,8 +57,14 @@ def run_mission(
     """Run the mission and (if `out`) write its outputs; return the metrics."""
     if not np.isfinite(seconds) or seconds <= 0:
         raise ValueError(f"seconds must be positive, got {seconds}")
-    config = replace(config or MissionConfig(), target_path=target_path)
     agent = load_agent(weights, coordinator)
+    config = config or MissionConfig()
+    # The behaviors see the target speed as they learnt it.
+    config = replace(
+        config,
+        target_path=target_path,
+        perception=replace(config.perception, velocity_input=agent.velocity_input),
+    )
     sim = MissionSim(config, seed=seed)
     rng = np.random.default_rng(seed)
     t0 = 0.0 if seed == 0 else cruise_start_time(sim.path, rng)
@@ -87,12 +97,7 @@ def run_mission(
         range(n), desc=f"mission {coordinator}", unit="s", disable=not progress, leave=False
     ):
         decision = agent.act(percept)
-        # The set-point is the coordinated velocity scaled by the coordinated activation
-        # (the paper is silent): a partly active response moves the vehicle partly, as in
-        # training, where the command is the behavior's v * a. Measured alternative (the
-        # unscaled v): the hybrid lost the target more often when obstacle avoidance alone was
-        # active (compare, 3 seeds: visible 0.74 against 1.00).
-        command = decision.command.velocity * decision.command.activation
+        command = agent.command(decision)  # v * a (see BehaviorAgent.command)
         new = sim.step(command)
         if learn:
             agent.learn(percept, command, new)

@@ -20,6 +20,9 @@ from odin_mj.perception import AlphaBetaFilter, Detection, TargetDetector, Targe
 from odin_mj.physics import OdinPhysics
 from odin_mj.sonar import ObstacleState, SonarNoise, obstacle_state
 
+#: Choices of ``PerceptionConfig.velocity_input``.
+VELOCITY_INPUTS = ("water", "relative")
+
 
 @dataclass(frozen=True)
 class PerceptionConfig:
@@ -32,6 +35,16 @@ class PerceptionConfig:
     sonar_dropout: float = 0.0  #: probability that a sonar reads no return; off by default
     camera_turbidity: float = 0.0  #: water attenuation on the image (0 = clear pool, off)
     size_calibration: float = 1.0  #: detector's apparent-radius scale factor
+    #: Table II's "target velocity estim.": "water", the target's velocity through the water
+    #: (default, see ``Perception.sense``), or "relative", the rate of change of the body-frame
+    #: detection (the target's velocity relative to the vehicle, as the camera sees it).
+    velocity_input: str = "water"
+
+    def __post_init__(self) -> None:
+        if self.velocity_input not in VELOCITY_INPUTS:
+            raise ValueError(
+                f"velocity_input must be one of {VELOCITY_INPUTS}, got {self.velocity_input!r}"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -147,11 +160,14 @@ class Perception:
         # moving steadily look like one standing still, and adding the vehicle's instantaneous
         # velocity to a filtered relative one feeds the vehicle's own velocity back into the
         # command (measured: the loop oscillates).
-        rotation = self.physics.rotation_world()
-        fixed = None
-        if det is not None:
-            fixed = self.physics.position_world() + rotation @ det.position_body
-        velocity = rotation.T @ self.filter.update(fixed, dt)
+        if self.config.velocity_input == "relative":
+            velocity = self.filter.update(None if det is None else det.position_body, dt)
+        else:
+            rotation = self.physics.rotation_world()
+            fixed = None
+            if det is not None:
+                fixed = self.physics.position_world() + rotation @ det.position_body
+            velocity = rotation.T @ self.filter.update(fixed, dt)
         target = target_state(None if det is None else det.position_body, velocity)
         ranges = self.physics.sonar_ranges()
         if self.sonar_noise is not None:

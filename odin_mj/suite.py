@@ -121,6 +121,38 @@ def follow(
     )
 
 
+class BehaviorController:
+    """The behavior-based controller (Fig. 6) as a dm_env policy: time step -> action.
+
+    Both learnt behaviors and a coordinator, acting on the environment's observation alone:
+    obstacle avoidance on ``obstacle_centre`` and ``obstacle_activation``, target following on
+    ``target_error``, ``target_velocity`` and ``target_visible`` (its activation, Table II).
+    The action is the coordinated velocity times the coordinated activation, as in the mission.
+
+        env = suite.load("odin", "follow")
+        policy = suite.BehaviorController()
+        time_step = env.reset()
+        while not time_step.last():
+            time_step = env.step(policy(time_step))
+    """
+
+    def __init__(self, coordinator: str = "hybrid", weights: str | None = None, agent=None):  # noqa: ANN001
+        from odin_mj.run_mission import WEIGHTS_DIR, load_agent
+
+        self.agent = agent if agent is not None else load_agent(weights or WEIGHTS_DIR, coordinator)
+
+    def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
+        obs = time_step.observation
+        decision = self.agent.decide(
+            obs["obstacle_centre"],
+            float(obs["obstacle_activation"][0]),
+            obs["target_error"],
+            obs["target_velocity"],
+            float(obs["target_visible"][0]),
+        )
+        return self.agent.command(decision)
+
+
 SUITE = {("odin", "follow"): follow}
 
 

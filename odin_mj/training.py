@@ -70,6 +70,9 @@ class TrainConfig:
     location, no re-placement)."""
     replace_offset_m: float = 2.5
     """Half-range of the random error of `replace_every` (m); 2.5 m keeps the target in view."""
+    velocity_input: str = "water"
+    """Table II's target-speed input: "water" (the target's velocity through the water, as the
+    mission uses) or "relative" (its velocity relative to the vehicle); see PerceptionConfig."""
     learner_overrides: dict = dataclasses.field(default_factory=dict)
     """NQLConfig fields replaced on top of the `learner` preset, JSON values (lists for tuples),
     e.g. {"replay_priority": 0.0, "hidden": [64, 64]}: simulator ablations without new presets."""
@@ -264,7 +267,9 @@ def _make_sim(cfg: TrainConfig, seed: int):
 
         path = TargetPath.from_waypoints(np.array([[0, 0, 9.0, -0.6], [100, 0, 9.0, -0.6]]))
     mcfg = MissionConfig(
-        perception=PerceptionConfig(ground_truth=cfg.ground_truth),
+        perception=PerceptionConfig(
+            ground_truth=cfg.ground_truth, velocity_input=cfg.velocity_input
+        ),
         lost_reset_periods=10 if cfg.behavior == "target-following" else 0,
     )
     return MissionSim(mcfg, seed=seed, path=path)
@@ -334,7 +339,9 @@ def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
     conv_path = out / "convergence.json"
     if conv_path.exists():
         old = json.loads(conv_path.read_text())
-        if old.get("train_config") != cfg.to_dict():
+        # Fields added since an old run was written take their defaults.
+        old_cfg = {**TrainConfig().to_dict(), **old.get("train_config", {})}
+        if old_cfg != cfg.to_dict():
             raise ValueError(f"{out} holds a run with another configuration; choose a new --out")
     result = {
         "behavior": cfg.behavior,

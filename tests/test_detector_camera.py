@@ -119,3 +119,25 @@ def test_target_velocity_estimate_in_the_simulator_while_the_vehicle_moves():
             expected_body = physics.rotation_world().T @ velocity_world
             np.testing.assert_allclose(percept.target.velocity, expected_body, atol=0.02)
     perception.close()
+
+
+def test_relative_velocity_input_subtracts_the_vehicles_motion():
+    """With ``velocity_input="relative"`` the estimate is the target's velocity relative to
+    the vehicle: a target moving with the vehicle reads about 0."""
+    from odin_mj.sensing import PerceptionConfig
+    from odin_mj.vehicle import Vehicle
+
+    with pytest.raises(ValueError, match="velocity_input"):
+        PerceptionConfig(velocity_input="absolute")
+    physics = OdinPhysics.from_pool()
+    vehicle = Vehicle(physics)
+    perception = Perception(physics, PerceptionConfig(velocity_input="relative"))
+    offset = np.array([0.3, 5.0, 0.2])  # world: 5 m ahead along the heading (+y)
+    vehicle.run(np.array([0.1, 0.0, 0.0]), 4.0)  # get up to speed first
+    for k in range(7):
+        physics.set_target_position_world(physics.position_world() + offset)
+        percept = perception.sense(1.0)
+        vehicle.run(np.array([0.1, 0.0, 0.0]), 1.0)
+        if k >= 5:
+            np.testing.assert_allclose(percept.target.velocity, 0.0, atol=0.02)
+    perception.close()

@@ -264,3 +264,37 @@ def test_benchmark_reports_microseconds() -> None:
     result = benchmark(PAPER, n=50)
     assert {"greedy_us", "act_us", "update_us", "torch_autograd_update_us"} <= set(result)
     assert all(v > 0 for v in result.values())
+
+
+def test_lr_decay_halves_the_step_after_its_horizon() -> None:
+    config = NQLConfig.paper(lr_decay_updates=50)
+    steps = []
+    for n_updates in (0, 50, 150):
+        learner = NeuralQLearner(2, config, seed=3)
+        learner.n_updates = n_updates  # the same weights and sample, later in training
+        before = learner.weights()
+        learner.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+        steps.append(
+            np.concatenate(
+                [(a - b).ravel() for a, b in zip(learner.weights(), before, strict=True)]
+            )
+        )
+    np.testing.assert_allclose(steps[1], steps[0] / 2, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(steps[2], steps[0] / 4, rtol=1e-9, atol=1e-15)
+    with pytest.raises(ValueError, match="lr_decay_updates"):
+        NQLConfig(lr_decay_updates=-1)
+
+
+@pytest.mark.parametrize("bootstrap", ["max", "expected"])
+def test_bootstrap_value_of_the_next_state(bootstrap: str) -> None:
+    """TD = r + gamma * V(s') - Q(s, a), V the greedy max or the epsilon-greedy expectation."""
+    config = NQLConfig.paper(bootstrap=bootstrap, epsilon=0.2)
+    learner = NeuralQLearner(2, config, seed=5)
+    s, a, r, s2 = [0.4, 0.05], 0.3, 1.0, [-0.7, 0.1]
+    q_next = learner.q_values(s2)
+    v_next = q_next.max() if bootstrap == "max" else 0.8 * q_next.max() + 0.2 * q_next.mean()
+    expected_td = r + 0.9 * v_next - learner.q(s, a)
+    assert learner.update(s, a, r, s2) == pytest.approx(expected_td, rel=1e-12)
+    assert q_next.max() - q_next.mean() > 1e-6  # the two targets differ here
+    with pytest.raises(ValueError, match="bootstrap"):
+        NQLConfig(bootstrap="mean")

@@ -62,3 +62,20 @@ def test_unknown_environment_and_bad_actions_are_refused(env):
     env.reset()
     with pytest.raises(ValueError):
         env.step(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_behavior_controller_acts_on_observations_like_the_mission_agent():
+    """The controller sees only the observation, yet decides as BehaviorAgent does on the
+    percept behind it; in closed loop it keeps the target in view."""
+    env = suite.load("odin", "follow", task_kwargs={"random": 4, "time_limit": 30.0})
+    policy = suite.BehaviorController()
+    ts = env.reset()
+    visible = []
+    while not ts.last():
+        action = policy(ts)
+        expected = policy.agent.command(policy.agent.act(env.task.percept))
+        np.testing.assert_allclose(action, expected, atol=1e-12)
+        assert np.linalg.norm(action) <= 1.0 + 1e-9
+        ts = env.step(action)
+        visible.append(ts.observation["target_visible"][0])
+    assert len(visible) == 30 and np.mean(visible) == 1.0

@@ -35,6 +35,10 @@ def assemble(cls, sources: dict[str, Path], out: Path) -> dict:  # noqa: ANN001
     meta: dict = {"sources": {}}
     for dof_name, run in sources.items():
         k, trial = best_trial(run)
+        conv = json.loads((run / "convergence.json").read_text())
+        velocity_input = conv.get("train_config", {}).get("velocity_input", "water")
+        if meta.setdefault("velocity_input", velocity_input) != velocity_input:
+            raise ValueError(f"{run}: trained on another velocity input than the other DOFs")
         loaded, _ = cls.load(run / "trials" / f"trial_{k:02d}.ckpt")
         dofs = range(3) if dof_name == "all" else [DOF_INDEX[dof_name]]
         if behavior is None:

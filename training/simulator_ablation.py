@@ -1,0 +1,209 @@
+"""Learner ablation in the simulator: target following x, camera in the loop (Fig. 11 protocol).
+
+Each row is the default learner (``sonql-wide``) with one change, trained for 4 trials x 10
+episodes x 1000 iterations with the trial seeds of the Fig. 11 run's first four trials (so the
+``baseline`` row is read from that run, ``runs/fig11``). Cells: trials with an accumulated
+reward >= 900 in each episode; "from e5": trials >= 900 in every episode from the 5th on.
+
+    .venv/bin/python training/simulator_ablation.py           # run what is missing; the table
+    .venv/bin/python training/simulator_ablation.py --render  # the table of finished runs
+
+Runs go to runs/sim_ablation/<row>/ (resumable: a finished trial is not redone); the table and
+its JSON to renders/learning/sim_ablation.{md,json}. Two rows change what the learner is fed or
+what it drives rather than the learner, through module-level substitutions in the worker (they
+are experiment knobs, not options of the simulator): the alpha-beta filter's gains (perception)
+and the adaptive controller's reference-model time constant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import odin_mj  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)
+
+RUNS = Path("runs/sim_ablation")
+OUT = Path("renders/learning")
+TRIALS = 4
+EPISODES = 10
+THRESHOLD = 900.0
+
+
+@dataclass(frozen=True)
+class Row:
+    name: str
+    what: str
+    train: dict[str, Any] = field(default_factory=dict)  # TrainConfig fields
+    filter_gains: tuple[float, float] | None = None  # alpha-beta filter (alpha, beta)
+    reference_tau_s: float | None = None  # adaptive controller's reference model
+    run: str | None = None  # read from this finished run instead of training
+
+
+ROWS = [
+    Row("baseline", "sonql-wide as shipped (Fig. 11 run, its trials 0-3)", run="runs/fig11"),
+    Row(
+        "uniform-x1",
+        "uniform replay, 1 minibatch a step (the stand-in's 13/13 configuration)",
+        {"learner_overrides": {"replay_priority": 0.0, "updates_per_step": 1}},
+    ),
+    Row(
+        "lr1e-3",
+        "Adam step size 0.001 (not 0.003)",
+        {"learner_overrides": {"learning_rate": 0.001}},
+    ),
+    Row(
+        "target500",
+        "target network copied every 500 updates (not 100)",
+        {"learner_overrides": {"target_period": 500}},
+    ),
+    Row(
+        "gap0.5",
+        "advantage learning 0.5 (wider action gap)",
+        {"learner_overrides": {"action_gap": 0.5}},
+    ),
+    Row(
+        "decay10k",
+        "step size / (1 + n / 10000) over the n updates",
+        {"learner_overrides": {"lr_decay_updates": 10000}},
+    ),
+    Row(
+        "expected",
+        "Expected-SARSA bootstrap: the epsilon-greedy policy's value of s', not max",
+        {"learner_overrides": {"bootstrap": "expected"}},
+    ),
+    Row(
+        "relvel",
+        "target speed relative to the vehicle (--velocity-input relative)",
+        {"velocity_input": "relative"},
+    ),
+    Row(
+        "filter0.8",
+        "alpha-beta filter alpha 0.8, beta 0.533 (not 0.5, 1/6): less lag",
+        filter_gains=(0.8, 0.533),
+    ),
+    Row(
+        "gt-diff",
+        "ground-truth target position, two-point velocity (alpha = beta = 1): no estimation lag",
+        {"ground_truth": True},
+        filter_gains=(1.0, 1.0),
+    ),
+    Row(
+        "tau0.3",
+        "controller reference model 0.3 s (not 0.8 s): faster vehicle",
+        reference_tau_s=0.3,
+    ),
+]
+
+
+def _config(row: Row):
+    from odin_mj.training import TrainConfig
+
+    return TrainConfig(trials=TRIALS, episodes=EPISODES, **row.train)
+
+
+def _patch(row: Row) -> None:
+    """The row's substitutions, in this (worker) process."""
+    from odin_mj import control, mission, perception, sensing
+
+    if row.filter_gains is not None:
+        alpha, beta = row.filter_gains
+        sensing.AlphaBetaFilter = functools.partial(
+            perception.AlphaBetaFilter, alpha=alpha, beta=beta
+        )
+    if row.reference_tau_s is not None:
+        tau = row.reference_tau_s
+        mission.ControllerConfig = lambda: control.ControllerConfig(reference_tau_s=tau)
+
+
+def _trial(args: tuple[Row, int]) -> tuple[str, int, list[float]]:
+    from odin_mj.training import run_trial
+
+    row, k = args
+    _patch(row)
+    result = run_trial(_config(row), k, RUNS / row.name)
+    return row.name, k, result["episode_rewards"]
+
+
+def _finished(row: Row) -> np.ndarray | None:
+    """Episode rewards (trials x episodes) of a finished row, else None."""
+    if row.run is not None:
+        conv = json.loads((Path(row.run) / "convergence.json").read_text())
+        return np.array([t["episode_rewards"][:EPISODES] for t in conv["trials"][:TRIALS]])
+    from odin_mj.nql import read_checkpoint
+
+    rows = []
+    for k in range(TRIALS):
+        ckpt = RUNS / row.name / "trials" / f"trial_{k:02d}.ckpt"
+        if not ckpt.exists():
+            return None
+        rewards = read_checkpoint(ckpt)["metadata"]["episode_rewards"]
+        if len(rewards) < EPISODES:
+            return None
+        rows.append(rewards[:EPISODES])
+    return np.array(rows, dtype=float)
+
+
+def table(results: list[dict]) -> str:
+    head = " ".join(f"e{i + 1}" for i in range(EPISODES))
+    lines = [
+        f"# Learner ablation in the simulator: {TRIALS} trials x {EPISODES} episodes x 1000 "
+        "iterations",
+        "",
+        "Target following x, camera detector in the loop, epsilon = 0.2 throughout; each row "
+        "is `sonql-wide` with one change. The trial seeds are those of the Fig. 11 run's "
+        "trials 0-3. Regenerate: `training/simulator_ablation.py`.",
+        "",
+        f"| row | trials >= 900, {head} | >= 900 from e5 | mean e5..e10 | mean e10 | change |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        if r["rewards"] is None:
+            lines.append(f"| {r['name']} | not run | | | | {r['what']} |")
+            continue
+        x = np.array(r["rewards"])
+        counts = " ".join(str(int(c)) for c in (x >= THRESHOLD).sum(axis=0))
+        from_e5 = int((x[:, 4:] >= THRESHOLD).all(axis=1).sum())
+        lines.append(
+            f"| {r['name']} | {counts} | {from_e5}/{len(x)} | {x[:, 4:].mean():.0f} | "
+            f"{x[:, -1].mean():.0f} | {r['what']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--render", action="store_true", help="table from finished runs only")
+    parser.add_argument("--only", nargs="*", help="row names to run (default: all)")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    rows = [r for r in ROWS if not args.only or r.name in args.only]
+    if not args.render:
+        jobs = [(r, k) for r in rows if _finished(r) is None for k in range(TRIALS)]
+        started = time.perf_counter()
+        with mp.get_context("spawn").Pool(args.workers) as pool:
+            for name, k, rewards in pool.imap_unordered(_trial, jobs):
+                print(f"{name} trial {k}: {[round(v) for v in rewards]}", flush=True)
+        print(f"{len(jobs)} trials in {time.perf_counter() - started:.0f} s")
+    results = []
+    for r in ROWS:
+        x = _finished(r)
+        results.append(
+            {"name": r.name, "what": r.what, "rewards": None if x is None else x.tolist()}
+        )
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "sim_ablation.json").write_text(json.dumps({"trials": TRIALS, "rows": results}))
+    text = table(results)
+    (OUT / "sim_ablation.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
