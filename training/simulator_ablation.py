@@ -2,7 +2,7 @@
 
 Each row is the default learner (``sonql-wide``) with one change, trained for 4 trials x 10
 episodes x 1000 iterations with the trial seeds of the Fig. 11 run's first four trials (so the
-``baseline`` row is read from that run, ``runs/fig11``). Cells: trials with an accumulated
+``baseline`` row is read from that run, ``runs/fig11-v2``). Cells: trials with an accumulated
 reward >= 900 in each episode; "from e5": trials >= 900 in every episode from the 5th on.
 
     .venv/bin/python training/simulator_ablation.py           # run what is missing; the table
@@ -32,6 +32,8 @@ import odin_mj  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)
 
 RUNS = Path("runs/sim_ablation")
 OUT = Path("renders/learning")
+#: The off-the-shelf reference on the same task and seeds (training/sb3_simulator.py).
+SB3 = Path("renders/learning/sb3_simulator/results.json")
 TRIALS = 4
 EPISODES = 10
 THRESHOLD = 900.0
@@ -48,7 +50,7 @@ class Row:
 
 
 ROWS = [
-    Row("baseline", "sonql-wide as shipped (Fig. 11 run, its trials 0-3)", run="runs/fig11"),
+    Row("baseline", "sonql-wide, the default (Fig. 11 run, its trials 0-3)", run="runs/fig11-v2"),
     Row(
         "uniform-x1",
         "uniform replay, 1 minibatch a step (the stand-in's 13/13 configuration)",
@@ -135,8 +137,14 @@ def _trial(args: tuple[Row, int]) -> tuple[str, int, list[float]]:
 def _finished(row: Row) -> np.ndarray | None:
     """Episode rewards (trials x episodes) of a finished row, else None."""
     if row.run is not None:
-        conv = json.loads((Path(row.run) / "convergence.json").read_text())
-        return np.array([t["episode_rewards"][:EPISODES] for t in conv["trials"][:TRIALS]])
+        path = Path(row.run) / "convergence.json"
+        if not path.exists():
+            return None
+        conv = json.loads(path.read_text())
+        trials = conv["trials"]
+        if len(trials) < conv["train_config"]["trials"]:  # still running (completion order)
+            return None
+        return np.array([t["episode_rewards"][:EPISODES] for t in trials[:TRIALS]], dtype=float)
     from odin_mj.nql import read_checkpoint
 
     rows = []
@@ -175,6 +183,15 @@ def table(results: list[dict]) -> str:
             f"| {r['name']} | {counts} | {from_e5}/{len(x)} | {x[:, 4:].mean():.0f} | "
             f"{x[:, -1].mean():.0f} | {r['what']} |"
         )
+    if SB3.exists():
+        x = np.array([t["episode_rewards"] for t in json.loads(SB3.read_text())["trials"]])
+        counts = " ".join(str(int(c)) for c in (x >= THRESHOLD).sum(axis=0))
+        from_e5 = int((x[:, 4:] >= THRESHOLD).all(axis=1).sum())
+        lines.append(
+            f"| reference: sb3-dqn | {counts} | {from_e5}/{len(x)} | {x[:, 4:].mean():.0f} | "
+            f"{x[:, -1].mean():.0f} | Stable-Baselines3 DQN, 64-64 ReLU, one output per action "
+            "(training/sb3_simulator.py; 12-13/13 on the stand-in) |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -186,7 +203,9 @@ def main() -> None:
     args = parser.parse_args()
     rows = [r for r in ROWS if not args.only or r.name in args.only]
     if not args.render:
-        jobs = [(r, k) for r in rows if _finished(r) is None for k in range(TRIALS)]
+        jobs = [
+            (r, k) for r in rows if r.run is None and _finished(r) is None for k in range(TRIALS)
+        ]
         started = time.perf_counter()
         with mp.get_context("spawn").Pool(args.workers) as pool:
             for name, k, rewards in pool.imap_unordered(_trial, jobs):

@@ -20,7 +20,8 @@ def row(run: Path) -> str:
     counts = " ".join(str(int(c)) for c in (rewards >= 900).sum(axis=0))
     wall = conv.get("wall_time_s", float("nan"))
     return (
-        f"| {name} ({conv['behavior']} {conv['dof']}, {rewards.shape[0]} trials) | {counts} "
+        f"| {name} ({conv['behavior']} {conv['dof']}, {rewards.shape[0]} trials; {run.name}) "
+        f"| {counts} "
         f"| {rewards[:, -1].mean():.0f} | {wall / 60:.1f} min |"
     )
 
