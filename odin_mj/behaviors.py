@@ -31,6 +31,7 @@ from odin_mj.nql import (
     read_checkpoint,
     write_checkpoint,
 )
+from odin_mj.sonar import DANGER_DISTANCE_M, SAFE_DISTANCE_M, SONAR_MAX_RANGE_M
 
 __all__ = [
     "DOF_NAMES",
@@ -50,11 +51,10 @@ _BEHAVIOR_FORMAT = 1
 # Table II critic thresholds, m.
 _TF_FAR = 2.0
 _TF_NEAR = 0.5
-# Table I critic thresholds, m.
-_OA_SAFE = 3.2
-_OA_DANGER = 1.6
-# Table I: the sonars see obstacles up to 4 m ([-4, 4] m codification).
-_SONAR_RANGE = 4.0
+# Table I critic thresholds, m, and the sonars' 4 m reach ([-4, 4] m codification).
+_OA_SAFE = SAFE_DISTANCE_M
+_OA_DANGER = DANGER_DISTANCE_M
+_SONAR_RANGE = SONAR_MAX_RANGE_M
 
 
 def target_following_reward(error_axis: float) -> float:

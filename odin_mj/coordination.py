@@ -28,7 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
-from odin_mj.sonar import ACTIVATION_RAMP_M, SONAR_MAX_RANGE_M
+from odin_mj.sonar import ACTIVATION_RAMP_M, SAFE_DISTANCE_M, SONAR_MAX_RANGE_M
 
 __all__ = [
     "COORDINATORS",
@@ -137,7 +137,7 @@ class HybridCoordinator:
 #: Activation above which obstacle avoidance takes over under subsumption: the activation of a
 #: return at Table I's safe distance, 3.2 m, i.e. (4 m range - 3.2 m) / 3 m ramp = 0.267. Inside
 #: it the avoidance critic stops scoring +1, so that is where the avoidance behavior "fires".
-SUBSUMPTION_THRESHOLD = (SONAR_MAX_RANGE_M - 3.2) / ACTIVATION_RAMP_M
+SUBSUMPTION_THRESHOLD = (SONAR_MAX_RANGE_M - SAFE_DISTANCE_M) / ACTIVATION_RAMP_M
 
 
 @dataclass(frozen=True)

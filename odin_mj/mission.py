@@ -192,7 +192,11 @@ class BehaviorAgent:
         target: TargetFollowingBehavior,
         obstacle: ObstacleAvoidanceBehavior,
         coordinator: str = "hybrid",
+        velocity_input: str = "water",
     ) -> None:
+        """``velocity_input``: the target-speed input the target-following weights were trained
+        on (``PerceptionConfig.velocity_input``); the perception that feeds this agent must
+        use the same."""
         if coordinator not in COORDINATORS:
             raise ValueError(
                 f"unknown coordinator {coordinator!r}; choose from {sorted(COORDINATORS)}"
@@ -201,6 +205,7 @@ class BehaviorAgent:
         self.obstacle = obstacle
         self.coordinator_name = coordinator
         self.coordinator = COORDINATORS[coordinator]()
+        self.velocity_input = velocity_input
 
     def act(self, percept: Percept, explore: bool = False) -> AgentStep:
         """Both behaviors' responses to one percept and the coordinated response."""

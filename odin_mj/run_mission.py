@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from odin_mj import names
 from odin_mj.mission import BehaviorAgent, MissionConfig, MissionSim, target_rewards
+from odin_mj.sonar import SAFE_DISTANCE_M
 
 #: Shipped learnt weights (odin_mj/weights/), loaded by default.
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
@@ -34,11 +35,9 @@ def load_agent(weights_dir: str | Path = WEIGHTS_DIR, coordinator: str = "hybrid
         raise WeightsError(f"weights folder not found: {weights_dir}")
     target, meta = TargetFollowingBehavior.load(weights_dir / TARGET_WEIGHTS)
     obstacle, _ = ObstacleAvoidanceBehavior.load(weights_dir / OBSTACLE_WEIGHTS)
-    agent = BehaviorAgent(target, obstacle, coordinator)
-    #: The target-speed input the target-following weights were trained on (training's
-    #: --velocity-input, recorded by training/ship_weights.py; "water" when not recorded).
-    agent.velocity_input = str(meta.get("velocity_input", "water"))
-    return agent
+    # The target-speed input the weights were trained on (training's --velocity-input, which
+    # training/ship_weights.py records; "water" when not recorded).
+    return BehaviorAgent(target, obstacle, coordinator, str(meta.get("velocity_input", "water")))
 
 
 def run_mission(
@@ -153,11 +152,6 @@ def cruise_start_time(path, rng: np.random.Generator) -> float:  # noqa: ANN001
     return 0.0
 
 
-#: Pool faces that the sonars see (the water surface, z = 0, is not one), world frame, metres.
-_WALLS_LOW = np.array([-8.0, -10.0, -8.0])
-_WALLS_HIGH_XY = np.array([8.0, 10.0])
-
-
 def desired_clearance_m(physics) -> float:  # noqa: ANN001
     """Hull clearance from the walls and the floor of the vehicle's desired position.
 
@@ -166,14 +160,14 @@ def desired_clearance_m(physics) -> float:  # noqa: ANN001
     distance (3.2 m), obstacle avoidance holds the vehicle short of it by design (Figs. 14-15).
     """
     from odin_mj.params import HULL_RADIUS
+    from odin_mj.target_path import POOL_INTERIOR_BOUNDS
 
     desired = physics.target_position_world() - physics.rotation_world() @ np.array([5.0, 0, 0])
-    faces = np.concatenate([desired - _WALLS_LOW, _WALLS_HIGH_XY - desired[:2]])
+    low = np.array([lo for lo, _ in POOL_INTERIOR_BOUNDS])
+    high = np.array([hi for _, hi in POOL_INTERIOR_BOUNDS])
+    # The walls and the floor; not the water surface (z = 0), which the sonars do not see.
+    faces = np.concatenate([desired - low, high[:2] - desired[:2]])
     return float(faces.min() - HULL_RADIUS)
-
-
-#: Table I's safe distance (m): beyond it the obstacle-avoidance critic scores +1.
-FREE_WATER_CLEARANCE_M = 3.2
 
 
 def mission_metrics(
@@ -189,7 +183,7 @@ def mission_metrics(
     jerk = np.diff(cmd * (1 / 3), n=2, axis=0)
     # Free water: periods whose desired position is farther than Table I's safe distance from
     # every wall and the floor, so that obstacle avoidance has no cause to hold the vehicle back.
-    free = np.array(log["desired_clearance"]) > FREE_WATER_CLEARANCE_M
+    free = np.array(log["desired_clearance"]) > SAFE_DISTANCE_M
     rmse_free = (
         {k: float(np.sqrt(np.mean(err[free, i] ** 2))) for i, k in enumerate("xyz")}
         if free.any()

@@ -23,6 +23,10 @@ SONAR_MAX_RANGE_M = 4.0
 AXIS_COMPONENT_MIN = 0.75
 #: Distance over which the activation ramps from 0 to 1 (Table I's divisor of 3 m).
 ACTIVATION_RAMP_M = 3.0
+#: Table I's critic: an obstacle farther than this along an axis scores +1 (safe), m.
+SAFE_DISTANCE_M = 3.2
+#: Table I's critic: one nearer than this scores -1 (danger); in between 0, m.
+DANGER_DISTANCE_M = 1.6
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: element-wise array comparison is not a bool

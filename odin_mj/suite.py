@@ -128,6 +128,8 @@ class BehaviorController:
     obstacle avoidance on ``obstacle_centre`` and ``obstacle_activation``, target following on
     ``target_error``, ``target_velocity`` and ``target_visible`` (its activation, Table II).
     The action is the coordinated velocity times the coordinated activation, as in the mission.
+    The environment's perception must give the target speed as the weights learnt it
+    (``self.agent.velocity_input``; the shipped weights: "water", the default).
 
         env = suite.load("odin", "follow")
         policy = suite.BehaviorController()
