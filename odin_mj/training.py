@@ -20,10 +20,14 @@ Choices where the paper is silent (also in the note of the run's convergence.jso
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import multiprocessing as mp
 import os
+import signal
+import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -330,27 +334,10 @@ def _worker(args):  # noqa: ANN001
     return trial, run_trial(cfg, trial, Path(out), queue)
 
 
-def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
-    """Run (or resume) all trials and write `out/convergence.json`; return its content."""
+def _run_pool(cfg: TrainConfig, out: Path, workers: int, result: dict, conv_path: Path, t0: float):
+    """The trials in a spawn pool; finished trials are written to `conv_path` as they end."""
     from tqdm import tqdm
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    conv_path = out / "convergence.json"
-    if conv_path.exists():
-        old = json.loads(conv_path.read_text())
-        # Fields added since an old run was written take their defaults.
-        old_cfg = {**TrainConfig().to_dict(), **old.get("train_config", {})}
-        if old_cfg != cfg.to_dict():
-            raise ValueError(f"{out} holds a run with another configuration; choose a new --out")
-    result = {
-        "behavior": cfg.behavior,
-        "dof": cfg.dof,
-        "config": {"learner": _nql_config(cfg).to_dict(), **cfg.to_dict()},
-        "train_config": cfg.to_dict(),
-        "trials": [None] * cfg.trials,
-    }
-    t0 = time.perf_counter()
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager:
         queue = manager.Queue()
@@ -378,6 +365,45 @@ def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
             while not queue.empty():
                 bar.update(queue.get())
         bar.close()
+
+
+@contextlib.contextmanager
+def _terminate_as_exit():
+    """SIGTERM (``kill``, a batch scheduler) as SystemExit, so the pool's context managers stop
+    the worker processes instead of leaving them running as orphans. Finished episodes are
+    already checkpointed: rerunning the command resumes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
+    """Run (or resume) all trials and write `out/convergence.json`; return its content."""
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    conv_path = out / "convergence.json"
+    if conv_path.exists():
+        old = json.loads(conv_path.read_text())
+        # Fields added since an old run was written take their defaults.
+        old_cfg = {**TrainConfig().to_dict(), **old.get("train_config", {})}
+        if old_cfg != cfg.to_dict():
+            raise ValueError(f"{out} holds a run with another configuration; choose a new --out")
+    result = {
+        "behavior": cfg.behavior,
+        "dof": cfg.dof,
+        "config": {"learner": _nql_config(cfg).to_dict(), **cfg.to_dict()},
+        "train_config": cfg.to_dict(),
+        "trials": [None] * cfg.trials,
+    }
+    t0 = time.perf_counter()
+    with _terminate_as_exit():
+        _run_pool(cfg, out, workers, result, conv_path, t0)
     result["wall_time_s"] = time.perf_counter() - t0
     _atomic_json(conv_path, result)
     return result

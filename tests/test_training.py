@@ -85,3 +85,65 @@ def test_resume_accepts_the_same_overrides(tmp_path):
     first = train(cfg, tmp_path)
     again = train(cfg, tmp_path)  # JSON round trip of the overrides: the same configuration
     assert first["trials"] == again["trials"]
+
+
+def _children(pid: int) -> set[int]:
+    from pathlib import Path
+
+    kids = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.add(int(stat.parent.name))
+    return kids
+
+
+def test_sigterm_stops_the_training_workers(tmp_path):
+    """A `kill` of a running `odin-mj train` takes its pool workers with it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import pytest
+
+    if not Path("/proc/self/stat").exists():
+        pytest.skip("needs /proc")
+    cmd = [
+        sys.executable,
+        "-m",
+        "odin_mj.cli",
+        "train",
+        "target-following",
+        "--trials",
+        "2",
+        "--iterations",
+        "5000",
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    kids: set[int] = set()
+    while time.monotonic() < deadline and len(kids) < 3:  # the manager and two workers
+        time.sleep(0.5)
+        kids = _children(proc.pid)
+    assert len(kids) >= 3, kids
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) != 0
+    deadline = time.monotonic() + 10  # multiprocessing's resource tracker takes ~1 s more
+    alive = list(kids)
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.25)
+        alive = [k for k in kids if Path(f"/proc/{k}").exists()]
+    for k in alive:  # do not leave them behind even if the test fails
+        os.kill(k, signal.SIGKILL)
+    assert not alive

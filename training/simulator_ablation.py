@@ -72,10 +72,17 @@ ROWS = [
         {"learner_overrides": {"action_gap": 0.5}},
     ),
     Row(
+        "gap0.9",
+        "advantage learning 0.9 (a 10x action gap)",
+        {"learner_overrides": {"action_gap": 0.9}},
+    ),
+    Row(
         "decay10k",
         "step size / (1 + n / 10000) over the n updates",
         {"learner_overrides": {"lr_decay_updates": 10000}},
     ),
+    Row("64x64", "64-64 sigmoid layers (not 32-32)", {"learner_overrides": {"hidden": [64, 64]}}),
+    Row("x8", "8 minibatches a step (not 4)", {"learner_overrides": {"updates_per_step": 8}}),
     Row(
         "expected",
         "Expected-SARSA bootstrap: the epsilon-greedy policy's value of s', not max",
