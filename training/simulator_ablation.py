@@ -82,7 +82,9 @@ ROWS = [
         {"learner_overrides": {"lr_decay_updates": 10000}},
     ),
     Row("64x64", "64-64 sigmoid layers (not 32-32)", {"learner_overrides": {"hidden": [64, 64]}}),
+    Row("16x16", "16-16 sigmoid layers (not 32-32)", {"learner_overrides": {"hidden": [16, 16]}}),
     Row("x8", "8 minibatches a step (not 4)", {"learner_overrides": {"updates_per_step": 8}}),
+    Row("x2", "2 minibatches a step (not 4)", {"learner_overrides": {"updates_per_step": 2}}),
     Row(
         "expected",
         "Expected-SARSA bootstrap: the epsilon-greedy policy's value of s', not max",
