@@ -55,7 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=_positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
-    p.add_argument("--learner", choices=["sonql-wide", "sonql", "paper"], default="sonql-wide")
+    p.add_argument(
+        "--learner", choices=["sonql-gap", "sonql-wide", "sonql", "paper"], default="sonql-gap"
+    )
     p.add_argument(
         "--velocity-input",
         choices=["water", "relative"],

@@ -349,6 +349,7 @@ def write_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> N
             f.write(_MAGIC + digest + b"\n" + body)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes it private (0600); a checkpoint is a data file
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

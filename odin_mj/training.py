@@ -36,11 +36,16 @@ import numpy as np
 
 BEHAVIORS = ("target-following", "obstacle-avoidance")
 DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
-#: Learner presets: the paper's Tables I-II exactly; SONQL on the paper's small networks (the
-#: best measured on the 1-D stand-in); SONQL on 32-32 sigmoid layers (the stand-in showed the
-#: small networks, not the algorithm, limit the learning: 13/13 trials >= 900 from episode 6).
-LEARNERS = ("sonql-wide", "sonql", "paper")
+#: Learner presets: "sonql-gap" (the default), sonql-wide with advantage learning 0.95, the best
+#: single change measured in the simulator (renders/learning/sim_ablation.md: mean of episodes
+#: 5-10 909 against 846, 4 trials); "sonql-wide", SONQL on 32-32 sigmoid layers (the stand-in
+#: showed the small networks, not the algorithm, limit the learning there: 13/13 trials >= 900
+#: from episode 6); "sonql", SONQL on the paper's small networks (the best measured on the 1-D
+#: stand-in); "paper", Tables I-II exactly.
+LEARNERS = ("sonql-gap", "sonql-wide", "sonql", "paper")
 WIDE_HIDDEN = (32, 32)
+#: Advantage-learning coefficient of "sonql-gap" (NQLConfig.action_gap).
+GAP_ACTION_GAP = 0.95
 #: Obstacle-avoidance training restarts a vehicle that has touched the pool this many periods.
 STUCK_RESET_PERIODS = 5
 
@@ -61,9 +66,10 @@ class TrainConfig:
     """Behavior periods (1 s) per episode (Fig. 11: 1000)."""
     seed: int = 0
     """Base seed; trial k uses the seed sequence (seed, k)."""
-    learner: str = "sonql-wide"
+    learner: str = "sonql-gap"
     """Learner preset: 'paper' (Tables I-II exactly), 'sonql' (improved, paper's network
-    sizes) or 'sonql-wide' (improved, 32-32 hidden layers)."""
+    sizes), 'sonql-wide' (improved, 32-32 hidden layers) or 'sonql-gap' (sonql-wide with
+    advantage learning 0.95, the default)."""
     ground_truth: bool = False
     """Target position from the simulator instead of the camera."""
     replace_every: int = 0
@@ -112,7 +118,10 @@ def _nql_config(cfg: TrainConfig):
         return NQLConfig.paper(preset, **overrides)
     if cfg.learner == "sonql":
         return NQLConfig.sonql(preset, **overrides)
-    return NQLConfig.sonql(preset, **{"hidden": WIDE_HIDDEN, **overrides})
+    wide = {"hidden": WIDE_HIDDEN}
+    if cfg.learner == "sonql-gap":
+        wide["action_gap"] = GAP_ACTION_GAP
+    return NQLConfig.sonql(preset, **{**wide, **overrides})
 
 
 def training_path(dof: str):

@@ -298,3 +298,13 @@ def test_bootstrap_value_of_the_next_state(bootstrap: str) -> None:
     assert q_next.max() - q_next.mean() > 1e-6  # the two targets differ here
     with pytest.raises(ValueError, match="bootstrap"):
         NQLConfig(bootstrap="mean")
+
+
+def test_checkpoint_file_is_readable_by_others(tmp_path: Path) -> None:
+    """Atomic writes go through a private temporary file; the checkpoint itself is 0644."""
+    import stat
+
+    path = tmp_path / "w.ckpt"
+    NeuralQLearner(2, NQLConfig.paper(), seed=0).save(path)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+    assert not list(tmp_path.glob(".*.tmp"))

@@ -60,7 +60,9 @@ def test_learner_overrides_replace_preset_fields_and_bad_ones_fail(tmp_path, cap
     nql = _nql_config(cfg)
     assert nql.replay_priority == 0.0 and nql.hidden == (8, 8)
     assert nql.optimizer == "adam"  # the rest of the sonql-wide preset is kept
-    assert _nql_config(TrainConfig()).hidden == (32, 32)
+    default = _nql_config(TrainConfig())  # sonql-gap: sonql-wide + advantage learning
+    assert default.hidden == (32, 32) and default.action_gap == 0.95
+    assert _nql_config(TrainConfig(learner="sonql-wide")).action_gap == 0.0
     with pytest.raises(ValueError, match="unknown learner overrides"):
         TrainConfig(learner_overrides={"no_such_field": 1})
     with pytest.raises(ValueError, match="epsilon"):

@@ -50,7 +50,11 @@ class Row:
 
 
 ROWS = [
-    Row("baseline", "sonql-wide, the default (Fig. 11 run, its trials 0-3)", run="runs/fig11-v2"),
+    Row(
+        "baseline",
+        "sonql-wide (its Fig. 11 run, trials 0-3); the default sonql-gap is row gap0.95",
+        run="runs/fig11-v2",
+    ),
     Row(
         "uniform-x1",
         "uniform replay, 1 minibatch a step (the stand-in's 13/13 configuration)",
@@ -77,14 +81,22 @@ ROWS = [
         {"learner_overrides": {"action_gap": 0.9}},
     ),
     Row(
+        "gap0.95",
+        "advantage learning 0.95 (a 20x action gap)",
+        {"learner_overrides": {"action_gap": 0.95}},
+    ),
+    Row(
+        "gap0.99",
+        "advantage learning 0.99 (a 100x action gap)",
+        {"learner_overrides": {"action_gap": 0.99}},
+    ),
+    Row(
         "decay10k",
         "step size / (1 + n / 10000) over the n updates",
         {"learner_overrides": {"lr_decay_updates": 10000}},
     ),
     Row("64x64", "64-64 sigmoid layers (not 32-32)", {"learner_overrides": {"hidden": [64, 64]}}),
-    Row("16x16", "16-16 sigmoid layers (not 32-32)", {"learner_overrides": {"hidden": [16, 16]}}),
     Row("x8", "8 minibatches a step (not 4)", {"learner_overrides": {"updates_per_step": 8}}),
-    Row("x2", "2 minibatches a step (not 4)", {"learner_overrides": {"updates_per_step": 2}}),
     Row(
         "expected",
         "Expected-SARSA bootstrap: the epsilon-greedy policy's value of s', not max",
@@ -117,7 +129,7 @@ ROWS = [
 def _config(row: Row):
     from odin_mj.training import TrainConfig
 
-    return TrainConfig(trials=TRIALS, episodes=EPISODES, **row.train)
+    return TrainConfig(trials=TRIALS, episodes=EPISODES, learner="sonql-wide", **row.train)
 
 
 def _patch(row: Row) -> None:
