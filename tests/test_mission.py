@@ -35,6 +35,8 @@ def test_short_mission_writes_valid_metrics(tmp_path):
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert METRIC_KEYS <= set(saved)
     assert set(saved["tracking_rmse_m"]) == {"x", "y", "z"}
+    assert set(saved["tracking_rmse_free_water_m"]) == {"x", "y", "z"}
+    assert 0.0 <= saved["free_water_fraction"] <= 1.0
     assert 0.0 <= saved["target_visible_fraction"] <= 1.0
     assert np.isfinite(saved["min_clearance_m"])
     assert saved == json.loads(json.dumps(metrics))
