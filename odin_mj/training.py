@@ -38,14 +38,16 @@ BEHAVIORS = ("target-following", "obstacle-avoidance")
 DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
 #: Learner presets: "sonql-gap" (the default), sonql-wide with advantage learning 0.95, the best
 #: single change measured in the simulator (renders/learning/sim_ablation.md: mean of episodes
-#: 5-10 909 against 846, 4 trials); "sonql-wide", SONQL on 32-32 sigmoid layers (the stand-in
+#: 5-10 909 against 846, 4 trials), and 2 minibatches a step instead of 4 (Fig. 11, 13 trials:
+#: the same learning, 5 of 13 trials >= 900 from episode 5 against 2, at half the learning
+#: cost); "sonql-wide", SONQL on 32-32 sigmoid layers (the stand-in
 #: showed the small networks, not the algorithm, limit the learning there: 13/13 trials >= 900
 #: from episode 6); "sonql", SONQL on the paper's small networks (the best measured on the 1-D
 #: stand-in); "paper", Tables I-II exactly.
 LEARNERS = ("sonql-gap", "sonql-wide", "sonql", "paper")
 WIDE_HIDDEN = (32, 32)
-#: Advantage-learning coefficient of "sonql-gap" (NQLConfig.action_gap).
-GAP_ACTION_GAP = 0.95
+#: What "sonql-gap" changes in "sonql-wide" (NQLConfig fields).
+GAP_OVERRIDES = {"action_gap": 0.95, "updates_per_step": 2}
 #: Obstacle-avoidance training restarts a vehicle that has touched the pool this many periods.
 STUCK_RESET_PERIODS = 5
 
@@ -69,7 +71,7 @@ class TrainConfig:
     learner: str = "sonql-gap"
     """Learner preset: 'paper' (Tables I-II exactly), 'sonql' (improved, paper's network
     sizes), 'sonql-wide' (improved, 32-32 hidden layers) or 'sonql-gap' (sonql-wide with
-    advantage learning 0.95, the default)."""
+    advantage learning 0.95 and 2 minibatches a step, the default)."""
     ground_truth: bool = False
     """Target position from the simulator instead of the camera."""
     replace_every: int = 0
@@ -120,7 +122,7 @@ def _nql_config(cfg: TrainConfig):
         return NQLConfig.sonql(preset, **overrides)
     wide = {"hidden": WIDE_HIDDEN}
     if cfg.learner == "sonql-gap":
-        wide["action_gap"] = GAP_ACTION_GAP
+        wide.update(GAP_OVERRIDES)
     return NQLConfig.sonql(preset, **{**wide, **overrides})
 
 

@@ -62,6 +62,7 @@ def test_learner_overrides_replace_preset_fields_and_bad_ones_fail(tmp_path, cap
     assert nql.optimizer == "adam"  # the rest of the sonql-wide preset is kept
     default = _nql_config(TrainConfig())  # sonql-gap: sonql-wide + advantage learning
     assert default.hidden == (32, 32) and default.action_gap == 0.95
+    assert default.updates_per_step == 2
     assert _nql_config(TrainConfig(learner="sonql-wide")).action_gap == 0.0
     with pytest.raises(ValueError, match="unknown learner overrides"):
         TrainConfig(learner_overrides={"no_such_field": 1})
