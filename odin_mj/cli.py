@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from odin_mj.training import LEARNERS, TrainConfig  # numpy only: cheap at start-up
+
 
 def _positive_float(text: str) -> float:
     try:
@@ -55,9 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=_positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=2)
-    p.add_argument(
-        "--learner", choices=["sonql-gap", "sonql-wide", "sonql", "paper"], default="sonql-gap"
-    )
+    p.add_argument("--learner", choices=LEARNERS, default=TrainConfig.learner)
     p.add_argument(
         "--velocity-input",
         choices=["water", "relative"],

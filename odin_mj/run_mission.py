@@ -17,7 +17,9 @@ from tqdm import tqdm
 
 from odin_mj import names
 from odin_mj.mission import BehaviorAgent, MissionConfig, MissionSim, target_rewards
+from odin_mj.params import HULL_RADIUS
 from odin_mj.sonar import SAFE_DISTANCE_M
+from odin_mj.target_path import POOL_INTERIOR_BOUNDS
 
 #: Shipped learnt weights (odin_mj/weights/), loaded by default.
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
@@ -159,9 +161,6 @@ def desired_clearance_m(physics) -> float:  # noqa: ANN001
     its body frame (its current attitude kept). When this clearance is below Table I's safe
     distance (3.2 m), obstacle avoidance holds the vehicle short of it by design (Figs. 14-15).
     """
-    from odin_mj.params import HULL_RADIUS
-    from odin_mj.target_path import POOL_INTERIOR_BOUNDS
-
     desired = physics.target_position_world() - physics.rotation_world() @ np.array([5.0, 0, 0])
     low = np.array([lo for lo, _ in POOL_INTERIOR_BOUNDS])
     high = np.array([hi for _, hi in POOL_INTERIOR_BOUNDS])

@@ -127,10 +127,10 @@ def main() -> None:
         "wall_time_s": round(time.perf_counter() - start, 1),
     }
     (args.out / "results.json").write_text(json.dumps(summary, indent=1))
-    line = (
-        f"| sb3-dqn (simulator, {len(r)} trials) | {' '.join(map(str, counts))} | "
-        f"{int((r[:, 4:] >= THRESHOLD).all(axis=1).sum())}/{len(r)} | {r[:, 4:].mean():.0f} | "
-        f"{r[:, -1].mean():.0f} | SB3 DQN 64-64 ReLU, one output per action |"
+    from simulator_ablation import table_line
+
+    line = table_line(
+        f"sb3-dqn (simulator, {len(r)} trials)", r, "SB3 DQN 64-64 ReLU, one output per action"
     )
     (args.out / "results.md").write_text(line + "\n")
     print(line)

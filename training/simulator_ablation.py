@@ -180,6 +180,16 @@ def _finished(row: Row) -> np.ndarray | None:
     return np.array(rows, dtype=float)
 
 
+def table_line(name: str, rewards: np.ndarray, what: str) -> str:
+    """One table row from episode rewards (trials x episodes)."""
+    counts = " ".join(str(int(c)) for c in (rewards >= THRESHOLD).sum(axis=0))
+    from_e5 = int((rewards[:, 4:] >= THRESHOLD).all(axis=1).sum())
+    return (
+        f"| {name} | {counts} | {from_e5}/{len(rewards)} | {rewards[:, 4:].mean():.0f} | "
+        f"{rewards[:, -1].mean():.0f} | {what} |"
+    )
+
+
 def table(results: list[dict]) -> str:
     head = " ".join(f"e{i + 1}" for i in range(EPISODES))
     lines = [
@@ -196,23 +206,15 @@ def table(results: list[dict]) -> str:
     for r in results:
         if r["rewards"] is None:
             lines.append(f"| {r['name']} | not run | | | | {r['what']} |")
-            continue
-        x = np.array(r["rewards"])
-        counts = " ".join(str(int(c)) for c in (x >= THRESHOLD).sum(axis=0))
-        from_e5 = int((x[:, 4:] >= THRESHOLD).all(axis=1).sum())
-        lines.append(
-            f"| {r['name']} | {counts} | {from_e5}/{len(x)} | {x[:, 4:].mean():.0f} | "
-            f"{x[:, -1].mean():.0f} | {r['what']} |"
-        )
+        else:
+            lines.append(table_line(r["name"], np.array(r["rewards"]), r["what"]))
     if SB3.exists():
         x = np.array([t["episode_rewards"] for t in json.loads(SB3.read_text())["trials"]])
-        counts = " ".join(str(int(c)) for c in (x >= THRESHOLD).sum(axis=0))
-        from_e5 = int((x[:, 4:] >= THRESHOLD).all(axis=1).sum())
-        lines.append(
-            f"| reference: sb3-dqn | {counts} | {from_e5}/{len(x)} | {x[:, 4:].mean():.0f} | "
-            f"{x[:, -1].mean():.0f} | Stable-Baselines3 DQN, 64-64 ReLU, one output per action "
-            "(training/sb3_simulator.py; 12-13/13 on the stand-in) |"
+        what = (
+            "Stable-Baselines3 DQN, 64-64 ReLU, one output per action "
+            "(training/sb3_simulator.py; 12-13/13 on the stand-in)"
         )
+        lines.append(table_line("reference: sb3-dqn", x, what))
     return "\n".join(lines) + "\n"
 
 
