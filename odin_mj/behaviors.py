@@ -11,6 +11,9 @@ x forward along the camera axis, y left, z up):
 
 - target following (Table II): error = target position - (5, 0, 0) m in [-3, 3] m and the
   target velocity estimate in [-0.3, 0.3] m/s; state of DOF k is (error[k], velocity[k]).
+  With a learner whose ``input_range`` has three entries, the state of DOF k is
+  (error[k], velocity[k], own_velocity[k]), the vehicle's own body velocity as the navigation
+  measures it: a switch beyond Table II (see ``TargetFollowingBehavior``).
 - obstacle avoidance (Table I): centre = gravity centre of the perceived obstacles per axis in
   [-4, 4] m (+4 when nothing is seen along an axis); state of DOF k is (centre[k],).
 """
@@ -123,18 +126,19 @@ class _PerDofBehavior:
     """One neural Q-learner per learning DOF; the other DOFs are held at 0."""
 
     name: str = ""
-    n_state: int = 0
+    n_states: tuple[int, ...] = ()  #: state inputs per DOF the behavior accepts
     preset: str = ""
 
     def __init__(
         self, config: NQLConfig | None = None, seed: int = 0, dofs: Sequence[int] = (0, 1, 2)
     ) -> None:
         self.config = NQLConfig.paper(self.preset) if config is None else config
-        if self.config.n_state != self.n_state:
+        if self.config.n_state not in self.n_states:
             raise ValueError(
-                f"{self.name} needs {self.n_state} state inputs per DOF, config has "
-                f"{self.config.n_state}"
+                f"{self.name} takes {' or '.join(map(str, self.n_states))} state inputs per "
+                f"DOF, config has {self.config.n_state}"
             )
+        self.n_state = self.config.n_state
         self.seed = int(seed)
         self.dofs = tuple(sorted({int(d) for d in dofs}))
         if not set(self.dofs) <= {0, 1, 2}:
@@ -162,16 +166,24 @@ class _PerDofBehavior:
             td[d] = learner.update(prev_states[d], float(action[d]), float(rewards[d]), states[d])
         return td
 
-    def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> None:
+    def save(
+        self,
+        path: str | os.PathLike[str],
+        metadata: dict[str, Any] | None = None,
+        include_replay: bool = True,
+    ) -> None:
         """All nets of the behavior in one atomic checkpoint file, with ``metadata`` (e.g. the
-        reward reached); config and seed are stored with every learner."""
+        reward reached); config and seed are stored with every learner. ``include_replay``
+        False leaves the learners' replay databases out (the shipped weights)."""
         payload = {
             "behavior_format": _BEHAVIOR_FORMAT,
             "behavior": self.name,
             "seed": self.seed,
             "dofs": list(self.dofs),
             "config": self.config.to_dict(),
-            "learners": {DOF_NAMES[d]: lr.checkpoint() for d, lr in self.learners.items()},
+            "learners": {
+                DOF_NAMES[d]: lr.checkpoint(include_replay) for d, lr in self.learners.items()
+            },
             "metadata": dict(metadata or {}),
         }
         write_checkpoint(path, payload)
@@ -226,16 +238,42 @@ class TargetFollowingBehavior(_PerDofBehavior):
     """
 
     name = "target_following"
-    n_state = 2
+    #: 2: Table II's (x_t, v_xt). 3: (x_t, v_xt, u_x), adding the vehicle's own velocity along
+    #: the DOF (m/s, body frame, from the navigation): with the vehicle lagging its set-point by
+    #: about a period, (x_t, v_xt) alone does not say where the vehicle is heading, so the
+    #: state is not Markov (training/README.md, the own-velocity rows of the ablation).
+    n_states = (2, 3)
     preset = "target_following"
 
+    @property
+    def uses_own_velocity(self) -> bool:
+        """Whether the learners take the vehicle's own velocity as a third input."""
+        return self.n_state == 3
+
+    def _states(self, error: Any, velocity: Any, own_velocity: Any | None) -> np.ndarray:
+        cols = [_per_dof(error, "error"), _per_dof(velocity, "velocity")]
+        if self.uses_own_velocity:
+            if own_velocity is None:
+                raise ValueError(
+                    f"{self.name} was trained with the vehicle's own velocity as an input; "
+                    "pass own_velocity"
+                )
+            cols.append(_per_dof(own_velocity, "own_velocity"))
+        return np.column_stack(cols)
+
     def respond(
-        self, error: Any, velocity: Any, activation: float, explore: bool = False
+        self,
+        error: Any,
+        velocity: Any,
+        activation: float,
+        explore: bool = False,
+        own_velocity: Any | None = None,
     ) -> BehaviorResponse:
         """Response for target error (3,), m, and velocity estimate (3,), m/s; ``activation``
         is the perception's (Table II: 1 when visible, else 0). ``explore`` gives the
-        epsilon-greedy action of each DOF instead of the greedy one."""
-        states = np.column_stack([_per_dof(error, "error"), _per_dof(velocity, "velocity")])
+        epsilon-greedy action of each DOF instead of the greedy one. ``own_velocity`` (3,),
+        m/s, the vehicle's body velocity: needed by, and only read by, 3-input learners."""
+        states = self._states(error, velocity, own_velocity)
         return self._respond(states, activation, explore)
 
     def learn(
@@ -246,16 +284,19 @@ class TargetFollowingBehavior(_PerDofBehavior):
         error: Any,
         velocity: Any,
         reward: Any | None = None,
+        prev_own_velocity: Any | None = None,
+        own_velocity: Any | None = None,
     ) -> np.ndarray:
         """Off-policy update of every learning DOF from the transition of one period.
 
         ``applied_action`` (3,) is the normalised command actually applied (the coordinator's
         output); ``reward`` (3,) defaults to Table II's critic on the new ``error``. Returns the
-        TD error per DOF (NaN for held DOFs).
+        TD error per DOF (NaN for held DOFs). The own velocities (before, after) are needed by
+        3-input learners only.
         """
-        prev = np.column_stack([_per_dof(prev_error, "error"), _per_dof(prev_velocity, "velocity")])
+        prev = self._states(prev_error, prev_velocity, prev_own_velocity)
         new_error = _per_dof(error, "error")
-        states = np.column_stack([new_error, _per_dof(velocity, "velocity")])
+        states = self._states(new_error, velocity, own_velocity)
         rewards = target_following_rewards(new_error) if reward is None else _per_dof(reward, "r")
         return self._learn(prev, applied_action, rewards, states)
 
@@ -270,7 +311,7 @@ class ObstacleAvoidanceBehavior(_PerDofBehavior):
     """
 
     name = "obstacle_avoidance"
-    n_state = 1
+    n_states = (1,)
     preset = "obstacle_avoidance"
 
     def respond(self, centre: Any, activation: float, explore: bool = False) -> BehaviorResponse:

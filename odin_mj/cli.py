@@ -65,6 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="Table II's target-speed input: through the water (default) or relative to ODIN",
     )
     p.add_argument(
+        "--own-velocity-input",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="target following: add ODIN's own body velocity as a third input per DOF "
+        "(not in Table II; default: on for the sonql-own learner only)",
+    )
+    p.add_argument(
+        "--saturated-reset",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="target following: a target error saturated at 3 m for 10 periods re-places "
+        "ODIN, as a lost target does (default: on for the sonql-own learner only)",
+    )
+    p.add_argument(
         "--learner-set",
         action="append",
         default=[],
@@ -121,7 +135,7 @@ def _mission_args(p: argparse.ArgumentParser, coordinator: bool = True) -> None:
     p.add_argument(
         "--target-path",
         default="default",
-        help="'default', 'holdout' or a CSV of waypoints t,x,y,z",
+        help="a shipped path (default, holdout, walls, walls-holdout) or a CSV t,x,y,z",
     )
     p.add_argument("--weights", default=None, help="folder of learnt weights (default: shipped)")
     p.add_argument(
@@ -151,7 +165,7 @@ def _mission_config(args: argparse.Namespace):
     from odin_mj.sensing import PerceptionConfig
 
     if not 0.0 <= args.sonar_dropout <= 1.0:
-        raise SystemExit("odin-mj: error: --sonar-dropout must be in [0, 1]")
+        raise ValueError(f"--sonar-dropout must be in [0, 1], got {args.sonar_dropout}")
     return MissionConfig(
         perception=PerceptionConfig(sonar_dropout=args.sonar_dropout),
         failed_thruster=None if args.fail_thruster is None else args.fail_thruster - 1,
@@ -191,6 +205,8 @@ def _run(args: argparse.Namespace) -> int:
             ground_truth=args.ground_truth,
             replace_every=args.replace_every,
             velocity_input=args.velocity_input,
+            own_velocity_input=args.own_velocity_input,
+            saturated_reset=args.saturated_reset,
             learner_overrides=dict(args.learner_set),
         )
         out = args.out or f"runs/train/{args.behavior}-{args.dof}"

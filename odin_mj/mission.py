@@ -24,9 +24,10 @@ from odin_mj.behaviors import (
 )
 from odin_mj.control import MAX_SPEED_MPS, ControllerConfig
 from odin_mj.coordination import COORDINATORS, BehaviorResponse
+from odin_mj.perception import TARGET_ERROR_LIMIT_M
 from odin_mj.physics import OdinPhysics
 from odin_mj.sensing import Percept, Perception, PerceptionConfig
-from odin_mj.target_path import TargetPath, load_shipped_path
+from odin_mj.target_path import SHIPPED_PATHS, TargetPath, load_shipped_path
 from odin_mj.vehicle import Vehicle
 
 #: Section IV: the vehicle follows the target 5 m ahead along its body x axis.
@@ -34,9 +35,10 @@ FOLLOW_DISTANCE_M = 5.0
 
 
 def load_path(path: str | Path) -> TargetPath:
-    """A shipped path by name ('default', 'holdout') or a CSV file of waypoints `t,x,y,z`."""
+    """A shipped path by name (``target_path.SHIPPED_PATHS``) or a CSV file of waypoints
+    `t,x,y,z`."""
     text = str(path)
-    if text in ("default", "holdout"):
+    if text in SHIPPED_PATHS:
         return load_shipped_path(text)
     return TargetPath.from_csv(text)
 
@@ -55,6 +57,11 @@ class MissionConfig:
     #: Re-place the vehicle behind the target after this many periods without seeing it
     #: (training only: an episode must not idle once the target is gone); 0 = never.
     lost_reset_periods: int = 0
+    #: Training only: with ``lost_reset_periods``, a target seen at the end of Table II's input
+    #: range (|error| = 3 m on some axis, where the state no longer changes with distance) also
+    #: counts as lost: the learner cannot tell 8 m from 20 m there, so an episode that drifts
+    #: out of range would otherwise idle until the camera loses the target.
+    saturated_counts_as_lost: bool = False
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -148,7 +155,11 @@ class MissionSim:
         self.perception.target_hidden = self.camera_blind()
         percept = self.perception.sense(self.config.period_s)
         if self.config.lost_reset_periods:
-            self._unseen = 0 if percept.target.visible else self._unseen + 1
+            seen = percept.target.visible and not (
+                self.config.saturated_counts_as_lost
+                and np.abs(percept.target.error).max() >= TARGET_ERROR_LIMIT_M
+            )
+            self._unseen = 0 if seen else self._unseen + 1
             if self._unseen >= self.config.lost_reset_periods:
                 self.lost_resets += 1
                 self._unseen = 0
@@ -216,6 +227,7 @@ class BehaviorAgent:
             percept.target.velocity,
             percept.target.activation,
             explore,
+            percept.own_velocity,
         )
 
     def decide(
@@ -226,10 +238,15 @@ class BehaviorAgent:
         target_velocity: np.ndarray,
         target_activation: float,
         explore: bool = False,
+        own_velocity: np.ndarray | None = None,
     ) -> AgentStep:
-        """``act`` on plain values (Tables I-II's inputs), e.g. a dm_env observation's."""
+        """``act`` on plain values (Tables I-II's inputs), e.g. a dm_env observation's.
+        ``own_velocity``, the vehicle's body velocity (m/s), is read only by target-following
+        weights trained with it (``TrainConfig.own_velocity_input``)."""
         o = self.obstacle.respond(obstacle_centre, obstacle_activation, explore)
-        t = self.target.respond(target_error, target_velocity, target_activation, explore)
+        t = self.target.respond(
+            target_error, target_velocity, target_activation, explore, own_velocity
+        )
         return AgentStep(o, t, self.coordinator.coordinate([o, t]))
 
     @staticmethod
@@ -254,5 +271,7 @@ class BehaviorAgent:
                 new.target.error,
                 new.target.velocity,
                 target_rewards(new),
+                prev.own_velocity,
+                new.own_velocity,
             )
         self.obstacle.learn(prev.obstacle.centre, applied, new.obstacle.centre)

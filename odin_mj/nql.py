@@ -24,7 +24,9 @@ Costs (µs, one core of the shared 2-core development machine, ``benchmark()``; 
 the machine's load over one afternoon): greedy() over 21 actions 15-29; update() 62-122 online
 (paper), 200-240 with one 32-sample prioritised minibatch and Adam, 870-930 with the 4 of
 ``NQLConfig.sonql()``; the same online update through torch autograd + torch.optim 400-760 in
-the same runs.
+the same runs. Since the batched action-set pass (``_q_all``) runs in float32: the default
+``sonql-own`` learner's update (2 minibatches, 32-32 units, 3 inputs) 485 µs, against 866 µs in
+float64 on the same machine the same hour.
 """
 
 from __future__ import annotations
@@ -477,6 +479,10 @@ def _tanh_form(
     return form
 
 
+def _float32(form: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray]]:
+    return [(a.astype(np.float32), c.astype(np.float32)) for a, c in form]
+
+
 class NeuralQLearner:
     """Q(s, a) approximated by a sigmoid MLP and trained by direct Q-learning (Figs. 4-5).
 
@@ -499,7 +505,7 @@ class NeuralQLearner:
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.actions = np.linspace(-1.0, 1.0, config.n_actions)
-        self._action_col = self.actions[:, None]
+        self._action_col = self.actions[:, None].astype(np.float32)
         self._logistic = config.activation == "logistic"
         self._unit = _sigmoid_ if self._logistic else _tanh_
         self._scale = (
@@ -548,22 +554,29 @@ class NeuralQLearner:
         return s * self._scale
 
     def _form(self, target: bool) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Cached tanh form of the online or target weights (invalidated when they change)."""
+        """Cached tanh form of the online or target weights (invalidated when they change), in
+        float32 (see ``_q_all``)."""
         if target and self._target is not None:
             if self._form_target is None:
-                self._form_target = _tanh_form(self._target, self._logistic)
+                self._form_target = _float32(_tanh_form(self._target, self._logistic))
             return self._form_target
         if self._form_online is None:
-            self._form_online = _tanh_form(self._params, self._logistic)
+            self._form_online = _float32(_tanh_form(self._params, self._logistic))
         return self._form_online
 
     def _q_all(self, states: np.ndarray, target: bool = False) -> np.ndarray:
-        """Q of every action of the set for scaled states (B, n_state) -> (B, n_actions)."""
+        """Q of every action of the set for scaled states (B, n_state) -> (B, n_actions).
+
+        Evaluated in float32: this batched pass (greedy actions, bootstrap targets, the action
+        gap) is most of a learning step's cost, and float32 runs it 2.5 times faster here
+        (B = 32, 21 actions, 32-32 units: 49 against 121 µs). Q values differ from the float64
+        ones by about 1e-6 of their size; the weights, the Q of the sampled actions and the
+        gradients stay float64."""
         form = self._form(target)
         a1, c1 = form[0]
         # The first layer splits into a state part, computed once per state, and an action part
         # that is an outer product: all B x n_actions rows in one pass without building inputs.
-        u = states @ a1[:, :-1].T
+        u = states.astype(np.float32) @ a1[:, :-1].T
         u += c1
         t = u[:, None, :] + self._action_col * a1[:, -1]
         np.tanh(t, out=t)
@@ -574,7 +587,7 @@ class NeuralQLearner:
         a, c = form[-1]
         q = t @ a
         q += c
-        return q[..., 0]
+        return q[..., 0].astype(np.float64)
 
     def _forward(self, x: np.ndarray) -> list[np.ndarray]:
         """Activations of every layer for inputs (B, n_state + 1); the last is Q (B, 1)."""
@@ -743,8 +756,12 @@ class NeuralQLearner:
         """Copies of the weights and biases, layer by layer (W1, b1, W2, b2, ...)."""
         return [p.copy() for p in self._params]
 
-    def checkpoint(self) -> dict[str, Any]:
-        """Everything needed to resume exactly: weights, config, seed, RNG, optimizer, replay."""
+    def checkpoint(self, include_replay: bool = True) -> dict[str, Any]:
+        """Everything needed to resume exactly: weights, config, seed, RNG, optimizer, replay.
+
+        ``include_replay=False`` leaves the replay database out (shipped weights: the database
+        is most of the file and acting needs none of it); such a learner, loaded, starts
+        with an empty database."""
         t = torch.from_numpy
         data: dict[str, Any] = {
             "format_version": _FORMAT_VERSION,
@@ -763,7 +780,7 @@ class NeuralQLearner:
                 "m": t(self._adam_m.copy()),
                 "v": t(self._adam_v.copy()),
             }
-        if self._replay is not None:
+        if self._replay is not None and include_replay:
             r = self._replay
             data["replay"] = {
                 "states": t(r.states.copy()),
@@ -807,7 +824,7 @@ class NeuralQLearner:
                 learner._adam_t = int(data["adam"]["t"])
                 _copy_into(learner._adam_m, data["adam"]["m"])
                 _copy_into(learner._adam_v, data["adam"]["v"])
-            if learner._replay is not None:
+            if learner._replay is not None and "replay" in data:
                 rep, saved = learner._replay, data["replay"]
                 for name in ("states", "actions", "rewards", "next_states"):
                     _copy_into(getattr(rep, name), saved[name])

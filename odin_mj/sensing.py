@@ -10,6 +10,7 @@ the cost of perception in learning and tracking can be measured.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 
 import mujoco
@@ -59,6 +60,10 @@ class Percept:
     detection: Detection | None
     sonar_ranges: np.ndarray
     frame: np.ndarray | None  #: the camera image, when rendered
+    #: The vehicle's own velocity (u, v, w), m/s, body frame, as the navigation measures it
+    #: (what the low-level controller reads): the optional third target-following input, see
+    #: ``TargetFollowingBehavior`` (not one of Table II's inputs).
+    own_velocity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
 
 class Perception:
@@ -173,7 +178,8 @@ class Perception:
         if self.sonar_noise is not None:
             ranges = self.sonar_noise.apply(ranges)
         obstacle = obstacle_state(ranges, self.origins_body, self.directions_body)
-        return Percept(target, obstacle, det, ranges, frame)
+        own = self.physics.velocity_body()
+        return Percept(target, obstacle, det, ranges, frame, own)
 
     def close(self) -> None:
         if self._camera is not None:

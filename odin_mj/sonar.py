@@ -19,7 +19,7 @@ SONAR_MAX_RANGE_M = 4.0
 #: (cos 41 deg): the six axis beams only. The 45-degree beams then feed the activation (the
 #: nearest return) but no axis: counted toward x, a side wall met by the front-left beam reads
 #: as an obstacle ahead, and in the mission the vehicle backed away from the target for as
-#: long as it ran along that wall (measured on the holdout path).
+#: long as it ran along that wall (measured on the path now shipped as walls-holdout).
 AXIS_COMPONENT_MIN = 0.75
 #: Distance over which the activation ramps from 0 to 1 (Table I's divisor of 3 m).
 ACTIVATION_RAMP_M = 3.0

@@ -8,7 +8,7 @@
 | obstacle_centre | 3 | m | sonar gravity centre per axis, [-4, 4] (Table I) |
 | obstacle_activation | 1 | - | clip((4 - nearest) / 3, 0, 1) (Table I, text's reading) |
 | sonar_ranges | 8 | m | first echo per beam; no return reads 5.0 (SONAR_RANGE_M) |
-| velocity_body | 3 | m/s | hull-centre velocity, body frame |
+| velocity_body | 3 | m/s | hull-centre velocity, body frame, as the navigation measures it |
 
 Action: normalised body velocity (3,), each in [-1, 1] (x ODIN's 1/3 m/s maximum). One
 environment step is one behavior period (1 s): the target moves, the velocity controller (20 Hz)
@@ -74,7 +74,7 @@ class Follow(base.Task):
             obstacle_centre=np.array(p.obstacle.centre, dtype=float),
             obstacle_activation=np.array([p.obstacle.activation]),
             sonar_ranges=np.array(ranges, dtype=float),
-            velocity_body=self.sim.physics.velocity_body(),
+            velocity_body=np.array(p.own_velocity, dtype=float),
         )
 
     def get_reward(self, physics) -> float:  # noqa: ANN001
@@ -126,7 +126,8 @@ class BehaviorController:
 
     Both learnt behaviors and a coordinator, acting on the environment's observation alone:
     obstacle avoidance on ``obstacle_centre`` and ``obstacle_activation``, target following on
-    ``target_error``, ``target_velocity`` and ``target_visible`` (its activation, Table II).
+    ``target_error``, ``target_velocity`` and ``target_visible`` (its activation, Table II),
+    and ``velocity_body`` where its weights were trained with the vehicle's own velocity.
     The action is the coordinated velocity times the coordinated activation, as in the mission.
     The environment's perception must give the target speed as the weights learnt it
     (``self.agent.velocity_input``; the shipped weights: "water", the default).
@@ -151,6 +152,7 @@ class BehaviorController:
             obs["target_error"],
             obs["target_velocity"],
             float(obs["target_visible"][0]),
+            own_velocity=obs["velocity_body"],
         )
         return self.agent.command(decision)
 

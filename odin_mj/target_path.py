@@ -15,16 +15,30 @@ the waypoints. (Shape-preserving PCHIP tangents would not overshoot, but they st
 coordinate at each of its local extremes, which makes the target lurch from waypoint to
 waypoint.)
 
-Shipped paths live in ``odin_mj/data/paths`` (``load_shipped_path("default")``):
+Shipped paths live in ``odin_mj/data/paths`` (``load_shipped_path("default")``). The mission's
+two paths follow one rule, stated here because the tracking target depends on it: each loop
+takes the target once to a side wall and once to the floor, to 1.6 m from each (Table I's
+danger distance), with a 5 s dwell there, and keeps the follower's desired position in free
+water (hull clearance > 3.2 m from every wall and the floor) for about two thirds of the loop.
+At the wall and the floor the follower's desired position has 1.3 m of hull clearance, inside
+Table I's danger band, so obstacle avoidance must hold ODIN short of it, as in the paper's
+Figs. 14-15; the paper's coordination rule and Table I's activation hold ODIN about 2.3 m off a
+face (measured), so the tracking error there is about 1 m by design (section V: "the tracking
+error increased"), and how long a path lingers there sets the mission's RMSE. The ``walls``
+paths go closer and linger about twice as long.
 
-* ``default.csv`` (period 241.5 s) starts at (0, 2, -4) with a 9.2 s dwell, takes the target to
-  x = 7.45 (the following vehicle, 5 m behind along y, meets the right wall x = +8) and to
-  z = -7.4 (it meets the floor), with 9.2 s dwells at both, as in the paper's Figs. 14-15;
-  y stays in [2, 5.5], z in [-7.4, -3.0]; speed 0-0.19 m/s.
-* ``holdout.csv`` (period 218.75 s) has the same start and limits and a different shape: floor
-  first (z = -7.4 at x = -2), then the left wall (x = -7.45) at mid-depth, then back along the
-  shallow side (z >= -2.6); x in [-7.45, 0], y in [1.8, 5.5]. It is for checking that nothing
-  was tuned on the default path.
+* ``default.csv`` (period 275 s) starts at (0, 2, -4) with an 8 s dwell, loops through free
+  water, then takes the target to x = 6.4 (1.6 m from the right wall x = +8) at z = -3.5 and
+  later to z = -6.4 (1.6 m above the floor) at x = 0.5; y in [2, 4.6], z in [-6.4, -2.5];
+  speed 0-0.18 m/s. The desired position is within 3.2 m of a face for 33 % of the loop.
+* ``holdout.csv`` (period 236 s), the same rule and start, another shape: floor first
+  (z = -6.4 at x = -1), then the left wall (x = -6.4) at z = -3; x in [-6.4, 2.6]; speed
+  0-0.19 m/s; 37 % of the loop within 3.2 m of a face. It is for checking that nothing was
+  tuned on the default path.
+* ``walls.csv`` (period 241.5 s) and ``walls-holdout.csv`` (218.75 s): the first shipped
+  paths, which go to 0.55 m from the right (left) wall and the floor with 9.2 s (10 s) dwells
+  and keep the desired position within 3.2 m of a face for 57 % of the loop: a stress case for
+  the trade between tracking and clearance.
 """
 
 from __future__ import annotations
@@ -307,11 +321,17 @@ class TargetPath:
         return float(speed.min()), float(speed.max())
 
 
+#: Names of the shipped paths.
+SHIPPED_PATHS = ("default", "holdout", "walls", "walls-holdout")
+
+
 def shipped_path_file(name: str = "default") -> Path:
-    """Path of a CSV shipped in ``odin_mj/data/paths`` (``"default"`` or ``"holdout"``)."""
+    """Path of a CSV shipped in ``odin_mj/data/paths`` (one of ``SHIPPED_PATHS``)."""
+    if name not in SHIPPED_PATHS:
+        raise ValueError(f"no shipped path {name!r}; shipped: {', '.join(SHIPPED_PATHS)}")
     return PATHS_DIR / f"{name}.csv"
 
 
 def load_shipped_path(name: str = "default") -> TargetPath:
-    """Load and validate a shipped path by name (``"default"`` or ``"holdout"``)."""
+    """Load and validate a shipped path by name (one of ``SHIPPED_PATHS``)."""
     return TargetPath.from_csv(shipped_path_file(name))

@@ -13,7 +13,9 @@ Choices where the paper is silent (also in the note of the run's convergence.jso
   between 0 and 0.2 m/s), with the other DOFs held at zero; `--dof all` learns the three DOFs
   together on the default 3-D path.
 - A lost target (not seen for 10 periods) puts the vehicle back 5 m behind it; while the target
-  is unseen the critic scores -1 on every DOF and no update is made (there is no state).
+  is unseen the critic scores -1 on every DOF and no update is made (there is no state). With
+  ``saturated_reset`` a target seen only at the end of Table II's error range (3 m) counts as
+  lost for this rule.
 - Obstacle avoidance starts each episode at a random place in the pool, and restarts at another
   one after 5 periods pinned against a wall (every action scores -1 there).
 """
@@ -36,18 +38,21 @@ import numpy as np
 
 BEHAVIORS = ("target-following", "obstacle-avoidance")
 DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
-#: Learner presets: "sonql-gap" (the default), sonql-wide with advantage learning 0.95, the best
-#: single change measured in the simulator (renders/learning/sim_ablation.md: mean of episodes
-#: 5-10 909 against 846, 4 trials), and 2 minibatches a step instead of 4 (Fig. 11, 13 trials:
-#: the same learning, 5 of 13 trials >= 900 from episode 5 against 2, at half the learning
-#: cost); "sonql-wide", SONQL on 32-32 sigmoid layers (the stand-in
-#: showed the small networks, not the algorithm, limit the learning there: 13/13 trials >= 900
-#: from episode 6); "sonql", SONQL on the paper's small networks (the best measured on the 1-D
-#: stand-in); "paper", Tables I-II exactly.
-LEARNERS = ("sonql-gap", "sonql-wide", "sonql", "paper")
+#: Learner presets. "sonql-own" (the default): "sonql-gap" fed the vehicle's own velocity as a
+#: third input and trained with the saturated-error reset (both switches below; 4 trials of the
+#: simulator ablation, renders/learning/sim_ablation.md: 4/4 trials >= 900 from episode 5, mean
+#: of episodes 5-10 964, against 2/4 and 891 for sonql-gap); "sonql-gap", sonql-wide with
+#: advantage learning 0.95 (the best change to the learner itself: 909 against 846) and 2
+#: minibatches a step instead of 4 (the same learning at half the learning cost); "sonql-wide",
+#: SONQL on 32-32 sigmoid layers (the stand-in showed the small networks, not the algorithm,
+#: limit the learning there: 13/13 trials >= 900 from episode 6); "sonql", SONQL on the paper's
+#: small networks (the best measured on the 1-D stand-in); "paper", Tables I-II exactly.
+LEARNERS = ("sonql-own", "sonql-gap", "sonql-wide", "sonql", "paper")
 WIDE_HIDDEN = (32, 32)
-#: What "sonql-gap" changes in "sonql-wide" (NQLConfig fields).
+#: What "sonql-gap" (and "sonql-own") change in "sonql-wide" (NQLConfig fields).
 GAP_OVERRIDES = {"action_gap": 0.95, "updates_per_step": 2}
+#: The presets whose target following takes the own-velocity input and the saturated reset.
+OWN_VELOCITY_LEARNERS = ("sonql-own",)
 #: Obstacle-avoidance training restarts a vehicle that has touched the pool this many periods.
 STUCK_RESET_PERIODS = 5
 
@@ -68,10 +73,11 @@ class TrainConfig:
     """Behavior periods (1 s) per episode (Fig. 11: 1000)."""
     seed: int = 0
     """Base seed; trial k uses the seed sequence (seed, k)."""
-    learner: str = "sonql-gap"
-    """Learner preset: 'paper' (Tables I-II exactly), 'sonql' (improved, paper's network
-    sizes), 'sonql-wide' (improved, 32-32 hidden layers) or 'sonql-gap' (sonql-wide with
-    advantage learning 0.95 and 2 minibatches a step, the default)."""
+    learner: str = "sonql-own"
+    """Learner preset (see LEARNERS): 'paper' (Tables I-II exactly), 'sonql' (improved,
+    paper's network sizes), 'sonql-wide' (improved, 32-32 hidden layers), 'sonql-gap'
+    (sonql-wide with advantage learning 0.95 and 2 minibatches a step) or 'sonql-own'
+    (sonql-gap with the own-velocity input and the saturated reset, the default)."""
     ground_truth: bool = False
     """Target position from the simulator instead of the camera."""
     replace_every: int = 0
@@ -85,6 +91,19 @@ class TrainConfig:
     velocity_input: str = "water"
     """Table II's target-speed input: "water" (the target's velocity through the water, as the
     mission uses) or "relative" (its velocity relative to the vehicle); see PerceptionConfig."""
+    own_velocity_input: bool | None = None
+    """Target following only: a third learner input per DOF, the vehicle's own body velocity
+    as the navigation measures it (not in Table II; see TargetFollowingBehavior). With the
+    vehicle lagging its set-point by about one period, Table II's (x_t, v_t) does not say where
+    the vehicle is going, so the learner's state is not Markov without it. None: the preset's
+    (on for 'sonql-own' only)."""
+    saturated_reset: bool | None = None
+    """Target following: a target error at the end of Table II's range (3 m) for the 10
+    periods of the lost-target rule also re-places the vehicle (MissionConfig's
+    saturated_counts_as_lost): the learner cannot tell 8 m from 20 m there, and with the
+    own-velocity input an early policy that backs away kept trials there for whole episodes.
+    Off: only a target the camera does not see does. None: the preset's (on for 'sonql-own'
+    only)."""
     learner_overrides: dict = dataclasses.field(default_factory=dict)
     """NQLConfig fields replaced on top of the `learner` preset, JSON values (lists for tuples),
     e.g. {"replay_priority": 0.0, "hidden": [64, 64]}: simulator ablations without new presets."""
@@ -96,6 +115,12 @@ class TrainConfig:
             raise ValueError(f"dof must be one of {tuple(DOFS)}, got {self.dof!r}")
         if self.learner not in LEARNERS:
             raise ValueError(f"learner must be one of {LEARNERS}, got {self.learner!r}")
+        if self.behavior != "target-following" and (
+            self.own_velocity_input or self.saturated_reset
+        ):
+            raise ValueError(
+                "own_velocity_input and saturated_reset apply to target-following only"
+            )
         for name in ("trials", "episodes", "iterations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1")
@@ -103,6 +128,21 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def _preset_switch(self, value: bool | None) -> bool:
+        if self.behavior != "target-following":
+            return False
+        return self.learner in OWN_VELOCITY_LEARNERS if value is None else bool(value)
+
+    @property
+    def uses_own_velocity(self) -> bool:
+        """Whether target following learns with the vehicle's own velocity as an input."""
+        return self._preset_switch(self.own_velocity_input)
+
+    @property
+    def uses_saturated_reset(self) -> bool:
+        """Whether a saturated target error counts as lost for the reset rule."""
+        return self._preset_switch(self.saturated_reset)
 
 
 def _nql_config(cfg: TrainConfig):
@@ -116,12 +156,16 @@ def _nql_config(cfg: TrainConfig):
     overrides = {
         k: tuple(v) if isinstance(v, list) else v for k, v in cfg.learner_overrides.items()
     }
+    if cfg.uses_own_velocity and "input_range" not in overrides:
+        from odin_mj.control import MAX_SPEED_MPS
+
+        overrides["input_range"] = (*NQLConfig().input_range, MAX_SPEED_MPS)
     if cfg.learner == "paper":
         return NQLConfig.paper(preset, **overrides)
     if cfg.learner == "sonql":
         return NQLConfig.sonql(preset, **overrides)
     wide = {"hidden": WIDE_HIDDEN}
-    if cfg.learner == "sonql-gap":
+    if cfg.learner in ("sonql-gap", "sonql-own"):
         wide.update(GAP_OVERRIDES)
     return NQLConfig.sonql(preset, **{**wide, **overrides})
 
@@ -201,7 +245,11 @@ def run_episode(
                 offset = rng.uniform(-cfg.replace_offset_m, cfg.replace_offset_m, 3) * mask
                 prev = sim.replace_vehicle(offset)
             response = behavior.respond(
-                prev.target.error, prev.target.velocity, prev.target.activation, explore=True
+                prev.target.error,
+                prev.target.velocity,
+                prev.target.activation,
+                explore=True,
+                own_velocity=prev.own_velocity,
             )
             command = response.velocity * response.activation
             new = sim.step(command)
@@ -215,6 +263,8 @@ def run_episode(
                     new.target.error,
                     new.target.velocity,
                     rewards,
+                    prev.own_velocity,
+                    new.own_velocity,
                 )
             if trace is not None:
                 d = dofs[0]
@@ -286,6 +336,7 @@ def _make_sim(cfg: TrainConfig, seed: int):
             ground_truth=cfg.ground_truth, velocity_input=cfg.velocity_input
         ),
         lost_reset_periods=10 if cfg.behavior == "target-following" else 0,
+        saturated_counts_as_lost=cfg.uses_saturated_reset,
     )
     return MissionSim(mcfg, seed=seed, path=path)
 
@@ -408,7 +459,8 @@ def train(cfg: TrainConfig, out: str | Path, workers: int = 1) -> dict:
     result = {
         "behavior": cfg.behavior,
         "dof": cfg.dof,
-        "config": {"learner": _nql_config(cfg).to_dict(), **cfg.to_dict()},
+        # The run's settings and, under "nql", the learner's full NQLConfig.
+        "config": {**cfg.to_dict(), "nql": _nql_config(cfg).to_dict()},
         "train_config": cfg.to_dict(),
         "trials": [None] * cfg.trials,
     }

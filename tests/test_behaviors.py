@@ -204,3 +204,49 @@ def test_standin_lost_transition_is_learnt_as_it_happened_then_reset() -> None:
     for _ in range(100):
         clamp.step(-1.0)
     assert clamp.error == 3.0
+
+
+def test_own_velocity_input_is_a_third_state_input_and_is_required() -> None:
+    """A 3-input learner (``TrainConfig.own_velocity_input``) reads the vehicle's own velocity:
+    leaving it out is an error, and the response depends on it."""
+    cfg = NQLConfig.sonql(input_range=(3.0, 0.3, 1 / 3), hidden=(8, 8))
+    behavior = TargetFollowingBehavior(cfg, seed=0, dofs=(0,))
+    assert behavior.uses_own_velocity and behavior.learners[0].n_state == 3
+    e, v = np.array([1.0, 0.0, 0.0]), np.zeros(3)
+    with pytest.raises(ValueError, match="own_velocity"):
+        behavior.respond(e, v, 1.0)
+    q_slow = behavior.learners[0].q_values([1.0, 0.0, 0.0])
+    q_fast = behavior.learners[0].q_values([1.0, 0.0, 0.3])
+    assert not np.allclose(q_slow, q_fast)
+    td = behavior.learn(e, v, [0.5, 0, 0], e, v, None, [0.0, 0, 0], [0.1, 0, 0])
+    assert np.isfinite(td[0]) and np.isnan(td[1:]).all()
+    with pytest.raises(ValueError, match="own_velocity"):
+        behavior.learn(e, v, [0.5, 0, 0], e, v)
+    # Table II's two inputs ignore it; other sizes are refused.
+    two = TargetFollowingBehavior(NQLConfig.sonql(), seed=0, dofs=(0,))
+    assert not two.uses_own_velocity
+    np.testing.assert_array_equal(
+        two.respond(e, v, 1.0).velocity, two.respond(e, v, 1.0, own_velocity=[0.3, 0, 0]).velocity
+    )
+    with pytest.raises(ValueError, match="2 or 3 state inputs"):
+        TargetFollowingBehavior(NQLConfig.sonql(input_range=(3.0,)), seed=0)
+
+
+def test_weights_saved_without_replay_act_the_same_and_start_an_empty_database(
+    tmp_path: Path,
+) -> None:
+    behavior = TargetFollowingBehavior(NQLConfig.sonql(), seed=4, dofs=(0,))
+    for k in range(40):
+        e = np.array([np.sin(k), 0.0, 0.0])
+        behavior.learn(e, 0.1 * e, 0.2 * e, 0.9 * e, 0.1 * e)
+    full, small = tmp_path / "full.ckpt", tmp_path / "small.ckpt"
+    behavior.save(full)
+    behavior.save(small, {"shipped": True}, include_replay=False)
+    assert small.stat().st_size < full.stat().st_size / 5
+    loaded, meta = TargetFollowingBehavior.load(small)
+    assert meta == {"shipped": True}
+    assert loaded.learners[0]._replay.count == 0
+    assert TargetFollowingBehavior.load(full)[0].learners[0]._replay.count == 40
+    for x in np.linspace(-3, 3, 7):
+        state = [x, 0.05]
+        assert loaded.learners[0].greedy(state) == behavior.learners[0].greedy(state)

@@ -61,6 +61,8 @@ def test_mission_cli_runs_and_refuses_bad_arguments(tmp_path):
         with pytest.raises(SystemExit) as exc:
             main(bad)
         assert exc.value.code == 2
+    # Checked after parsing: one line and exit status 2, like argparse's own errors.
+    assert main(["mission", "--sonar-dropout", "1.5", "--out", str(tmp_path)]) == 2
 
 
 def test_missing_truncated_or_mismatched_weights_fail_clearly(tmp_path):
@@ -104,3 +106,42 @@ def test_compare_writes_a_table_of_every_coordinator(tmp_path) -> None:
             assert stat["mean"] == (None if value is None else pytest.approx(value))
     table = (tmp_path / "compare.md").read_text()
     assert "| tracking_rmse_free_water_y |" in table and "| mean_jerk |" in table
+
+
+def test_saturated_error_counts_as_lost_only_when_asked():
+    """Training's reset rule: a target seen only at the 3 m end of Table II's error range for
+    ``lost_reset_periods`` periods re-places the vehicle when ``saturated_counts_as_lost``."""
+    from odin_mj.mission import MissionConfig, MissionSim
+    from odin_mj.sensing import PerceptionConfig
+    from odin_mj.target_path import TargetPath
+
+    # A target parked 9 m ahead of the start (error x = 4 m, clipped to 3 m), still in view.
+    path = TargetPath.from_waypoints(np.array([[0, 0, 2.0, -4.0], [100, 0, 2.0, -4.0]]))
+    for saturated, resets in ((False, 0), (True, 1)):
+        cfg = MissionConfig(
+            perception=PerceptionConfig(ground_truth=True),
+            lost_reset_periods=3,
+            saturated_counts_as_lost=saturated,
+        )
+        sim = MissionSim(cfg, path=path)
+        sim.reset()
+        sim.physics.data.qpos[1] -= 4.0  # 4 m farther back
+        sim.physics.forward()
+        for _ in range(3):
+            percept = sim.step(np.zeros(3))
+        assert sim.lost_resets == resets
+        assert percept.target.visible
+        assert (percept.target.error[0] >= 3.0) != saturated  # re-placed: back at 5 m
+        sim.close()
+
+
+def test_percept_carries_the_vehicles_own_velocity():
+    from odin_mj.mission import MissionConfig, MissionSim
+    from odin_mj.sensing import PerceptionConfig
+
+    sim = MissionSim(MissionConfig(perception=PerceptionConfig(ground_truth=True)))
+    sim.reset()
+    percept = sim.step(np.array([1.0, 0.0, 0.0]))
+    np.testing.assert_allclose(percept.own_velocity, sim.physics.velocity_body())
+    assert percept.own_velocity[0] > 0.1  # surging forward after a full-speed period
+    sim.close()

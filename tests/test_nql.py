@@ -112,7 +112,9 @@ def test_numpy_mirror_matches_torch_module(cfg: NQLConfig) -> None:
     state = np.array([1.2, -0.1])
     states = torch.tensor(np.tile(state, (cfg.n_actions, 1)))
     q_torch = learner.q_torch(states, torch.tensor(learner.actions))
-    np.testing.assert_allclose(learner.q_values(state), q_torch.numpy(), rtol=1e-12, atol=1e-12)
+    # The batched pass over the action set runs in float32 (NeuralQLearner._q_all); the Q of
+    # one sampled action (``q``, the gradient path) in float64.
+    np.testing.assert_allclose(learner.q_values(state), q_torch.numpy(), rtol=1e-5, atol=1e-5)
     assert learner.q(state, 0.37) == pytest.approx(
         float(
             learner.q_torch(

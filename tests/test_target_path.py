@@ -9,6 +9,7 @@ import pytest
 
 from odin_mj.target_path import (
     POOL_INTERIOR_BOUNDS,
+    SHIPPED_PATHS,
     TARGET_RADIUS_M,
     TargetPath,
     load_shipped_path,
@@ -74,27 +75,56 @@ def test_two_point_path_is_a_stationary_target() -> None:
     np.testing.assert_allclose(path.velocity(2.0), np.zeros(3))
 
 
-@pytest.mark.parametrize("name", ["default", "holdout"])
+@pytest.mark.parametrize("name", SHIPPED_PATHS)
 def test_shipped_paths_respect_the_mission_constraints(name: str) -> None:
     path = load_shipped_path(name)
     lo_speed, hi_speed = path.speed_range()
     assert hi_speed <= 0.2 + 1e-3 and lo_speed == pytest.approx(0.0, abs=1e-9)
-    assert 150.0 <= path.period <= 250.0
+    assert 150.0 <= path.period <= 300.0
     np.testing.assert_allclose(path.position(0.0), [0.0, 2.0, -4.0])
     p = path.position(np.linspace(0.0, path.period, 4001))
     for k, (lo, hi) in enumerate(POOL_INTERIOR_BOUNDS):
         assert np.all(p[:, k] >= lo + TARGET_RADIUS_M) and np.all(p[:, k] <= hi - TARGET_RADIUS_M)
     assert p[:, 1].min() >= 1.0 and p[:, 1].max() <= 7.0  # vehicle 5 m behind stays off y = -10
-    assert -7.5 <= p[:, 2].min() <= -7.3  # the follower meets the floor
     assert np.ptp(p, axis=0).min() > 1.0  # a genuinely 3D path
 
 
-def test_default_path_reaches_the_right_wall_and_holdout_the_left() -> None:
-    x_default = load_shipped_path("default").position(np.linspace(0.0, 241.5, 4001))[:, 0]
-    x_holdout = load_shipped_path("holdout").position(np.linspace(0.0, 218.75, 4001))[:, 0]
-    assert 7.3 <= x_default.max() <= 7.6
-    assert -7.6 <= x_holdout.min() <= -7.3
-    assert shipped_path_file("default").read_text().splitlines()[0] == "t,x,y,z"
+def _desired_clearance(name: str) -> np.ndarray:
+    """Hull clearance of the follower's desired position (5 m behind in world y), 1 s samples."""
+    path = load_shipped_path(name)
+    d = path.position(np.arange(0.0, path.period, 1.0)) - np.array([0.0, 5.0, 0.0])
+    faces = [d[:, 0] + 8, 8 - d[:, 0], d[:, 1] + 10, 10 - d[:, 1], d[:, 2] + 8]
+    return np.minimum.reduce(faces) - 0.3
+
+
+@pytest.mark.parametrize(
+    ("name", "wall_x", "floor_z", "reach_m", "not_free"),
+    [
+        ("default", 6.4, -6.4, 1.6, (0.25, 0.40)),
+        ("holdout", -6.4, -6.4, 1.6, (0.25, 0.40)),
+        ("walls", 7.45, -7.4, 0.55, (0.5, 0.65)),
+        ("walls-holdout", -7.45, -7.4, 0.55, (0.5, 0.65)),
+    ],
+)
+def test_shipped_paths_visit_one_wall_and_the_floor_as_documented(
+    name: str, wall_x: float, floor_z: float, reach_m: float, not_free: tuple[float, float]
+) -> None:
+    path = load_shipped_path(name)
+    p = path.position(np.linspace(0.0, path.period, 4001))
+    x_extreme = p[:, 0].max() if wall_x > 0 else p[:, 0].min()
+    assert x_extreme == pytest.approx(wall_x, abs=0.05)
+    assert 8.0 - abs(x_extreme) == pytest.approx(reach_m, abs=0.05)
+    assert p[:, 2].min() == pytest.approx(floor_z, abs=0.05)
+    assert p[:, 2].min() + 8.0 == pytest.approx(reach_m, abs=0.05)
+    # The fraction of the loop whose desired position is within Table I's 3.2 m of a face.
+    lo, hi = not_free
+    assert lo <= np.mean(_desired_clearance(name) < 3.2) <= hi
+    assert shipped_path_file(name).read_text().splitlines()[0] == "t,x,y,z"
+
+
+def test_unknown_shipped_path_names_the_shipped_ones() -> None:
+    with pytest.raises(ValueError, match="walls-holdout"):
+        load_shipped_path("nope")
 
 
 # --------------------------------------------------------------------------------------------

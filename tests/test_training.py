@@ -1,5 +1,6 @@
 """`odin-mj train` smoke run, determinism and resume, on a tiny budget."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -60,9 +61,11 @@ def test_learner_overrides_replace_preset_fields_and_bad_ones_fail(tmp_path, cap
     nql = _nql_config(cfg)
     assert nql.replay_priority == 0.0 and nql.hidden == (8, 8)
     assert nql.optimizer == "adam"  # the rest of the sonql-wide preset is kept
-    default = _nql_config(TrainConfig())  # sonql-gap: sonql-wide + advantage learning
+    default = _nql_config(TrainConfig())  # sonql-own: sonql-gap + the own-velocity input
     assert default.hidden == (32, 32) and default.action_gap == 0.95
     assert default.updates_per_step == 2
+    gap = _nql_config(TrainConfig(learner="sonql-gap"))
+    assert gap == dataclasses.replace(default, input_range=(3.0, 0.3))
     assert _nql_config(TrainConfig(learner="sonql-wide")).action_gap == 0.0
     with pytest.raises(ValueError, match="unknown learner overrides"):
         TrainConfig(learner_overrides={"no_such_field": 1})
@@ -150,3 +153,72 @@ def test_sigterm_stops_the_training_workers(tmp_path):
     for k in alive:  # do not leave them behind even if the test fails
         os.kill(k, signal.SIGKILL)
     assert not alive
+
+
+def test_own_velocity_and_saturated_reset_switches(tmp_path):
+    import pytest
+
+    from odin_mj.control import MAX_SPEED_MPS
+    from odin_mj.training import _nql_config
+
+    # The sonql-own preset turns both on; the other presets leave them off; flags override.
+    assert TrainConfig().uses_own_velocity and TrainConfig().uses_saturated_reset
+    paper = TrainConfig(learner="paper")
+    assert not paper.uses_own_velocity and not paper.uses_saturated_reset
+    assert _nql_config(paper).input_range == (3.0, 0.3)  # Table II
+    assert not TrainConfig(own_velocity_input=False).uses_own_velocity
+    assert not TrainConfig("obstacle-avoidance", "all").uses_own_velocity
+    cfg = TrainConfig(
+        learner="sonql-gap",
+        own_velocity_input=True,
+        saturated_reset=True,
+        iterations=12,
+        episodes=1,
+    )
+    assert cfg.uses_own_velocity and cfg.uses_saturated_reset
+    assert _nql_config(cfg) == _nql_config(TrainConfig())  # the same learner as sonql-own
+    assert _nql_config(cfg).input_range == (3.0, 0.3, MAX_SPEED_MPS)
+    with pytest.raises(ValueError, match="target-following only"):
+        TrainConfig("obstacle-avoidance", own_velocity_input=True)
+    result = run_trial(cfg, 0, tmp_path / "run")
+    assert len(result["episode_rewards"]) == 1
+    args = ["train", "target-following", "--learner", "sonql-gap", "--own-velocity-input"]
+    args += ["--saturated-reset"]
+    args += ["--trials", "1", "--episodes", "1", "--iterations", "5"]
+    assert main([*args, "--out", str(tmp_path / "cli")]) == 0
+    conv = json.loads((tmp_path / "cli" / "convergence.json").read_text())
+    assert conv["train_config"]["own_velocity_input"] is True
+    assert conv["train_config"]["saturated_reset"] is True
+    assert len(conv["config"]["nql"]["input_range"]) == 3
+
+
+def test_figures_from_a_tiny_run(tmp_path):
+    """`odin-mj figures` writes Figs. 9-11 (PNG + JSON) from a run; a 3-input net's Fig. 10
+    has the two own-velocity slices."""
+    run, out = tmp_path / "run", tmp_path / "figs"
+    args = ["train", "target-following", "--trials", "1", "--episodes", "2", "--iterations", "8"]
+    assert main([*args, "--workers", "1", "--out", str(run)]) == 0
+    assert main(["figures", "--run", str(run), "--out", str(out)]) == 0
+    for name in ("fig9", "fig10", "fig11"):
+        assert (out / f"{name}.png").stat().st_size > 1000
+        json.loads((out / f"{name}.json").read_text())
+    fig11 = json.loads((out / "fig11.json").read_text())
+    assert fig11["trials"] == 1 and fig11["episodes"] == 2 and fig11["learner"] == "sonql-own"
+    fig10 = json.loads((out / "fig10.json").read_text())
+    assert len(fig10["slices"]) == 2
+    for grid in fig10["slices"].values():
+        a = np.array(grid)
+        assert a.shape == (61, 61) and np.all(np.abs(a) <= 1.0)
+    assert main(["figures", "--run", str(tmp_path / "none"), "--out", str(out)]) == 2
+
+
+def test_obstacle_avoidance_figures_include_the_learnt_map(tmp_path):
+    run, out = tmp_path / "run", tmp_path / "figs"
+    args = ["train", "obstacle-avoidance", "--dof", "all", "--trials", "1", "--episodes", "1"]
+    assert main([*args, "--iterations", "6", "--workers", "1", "--out", str(run)]) == 0
+    assert main(["figures", "--run", str(run), "--out", str(out)]) == 0
+    assert (out / "oa_map.png").stat().st_size > 1000
+    oa = json.loads((out / "oa_map.json").read_text())
+    assert set(oa["actions"]) == {"x", "y", "z"} and len(oa["x_o"]) == 81
+    assert all(abs(a) <= 1.0 for actions in oa["actions"].values() for a in actions)
+    assert (out / "convergence_obstacle-avoidance_all.json").exists()

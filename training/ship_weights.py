@@ -2,11 +2,13 @@
 
 Per DOF, the trial with the best mean accumulated reward over its last three episodes is taken;
 its learner for that DOF goes into one behavior file, with metadata naming the source run, the
-trial, its seed and its rewards.
+trial, its seed and its rewards. The replay databases are left out (acting needs none).
 
     .venv/bin/python training/ship_weights.py \
-        --target x=runs/fig11 y=runs/train-tf-y z=runs/train-tf-z \
+        --target x=runs/fig11-own y=runs/own-tf-y z=runs/own-tf-z \
         --obstacle all=runs/train-oa
+
+Without ``--obstacle`` the shipped obstacle-avoidance file is kept.
 """
 
 from __future__ import annotations
@@ -54,14 +56,16 @@ def assemble(cls, sources: dict[str, Path], out: Path) -> dict:  # noqa: ANN001
                 "episode_rewards": trial["episode_rewards"],
                 "reward_reached": trial["episode_rewards"][-1],
             }
-    behavior.save(out, meta)
+    behavior.save(out, meta, include_replay=False)  # the databases are for resuming only
     return meta
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--target", nargs="+", required=True, help="DOF=RUN (x, y, z or all)")
-    parser.add_argument("--obstacle", nargs="+", required=True, help="DOF=RUN")
+    parser.add_argument(
+        "--obstacle", nargs="+", default=[], help="DOF=RUN (default: keep the shipped file)"
+    )
     parser.add_argument("--out", default=str(WEIGHTS_DIR))
     args = parser.parse_args()
     out = Path(args.out)
@@ -74,6 +78,12 @@ def main() -> None:
         (TargetFollowingBehavior, args.target, TARGET_WEIGHTS),
         (ObstacleAvoidanceBehavior, args.obstacle, OBSTACLE_WEIGHTS),
     ):
+        if not items:
+            # Kept as shipped; rewritten without replay databases if it still has them.
+            kept, meta = cls.load(out / name)
+            kept.save(out / name, meta, include_replay=False)
+            print(name, "kept as shipped")
+            continue
         meta = assemble(cls, pairs(items), out / name)
         print(
             name,

@@ -1,15 +1,17 @@
 """Learner ablation in the simulator: target following x, camera in the loop (Fig. 11 protocol).
 
-Each row is the default learner (``sonql-wide``) with one change, trained for 4 trials x 10
-episodes x 1000 iterations with the trial seeds of the Fig. 11 run's first four trials (so the
-``baseline`` row is read from that run, ``runs/fig11-v2``). Cells: trials with an accumulated
-reward >= 900 in each episode; "from e5": trials >= 900 in every episode from the 5th on.
+Each row is ``sonql-wide`` (or, in the rows named gap..., ``sonql-gap``) with one or more
+changes, trained for 4 trials x 10 episodes x 1000 iterations with the trial seeds of the Fig. 11
+run's first four trials (so the ``baseline`` row is read from that run, ``runs/fig11-v2``).
+Cells: trials with an accumulated reward >= 900 in each episode; "from e5": trials >= 900 in
+every episode from the 5th on.
 
     .venv/bin/python training/simulator_ablation.py           # run what is missing; the table
     .venv/bin/python training/simulator_ablation.py --render  # the table of finished runs
 
 Runs go to runs/sim_ablation/<row>/ (resumable: a finished trial is not redone); the table and
-its JSON to renders/learning/sim_ablation.{md,json}. Two rows change what the learner is fed or
+its JSON to renders/learning/sim_ablation.{md,json}; a row whose run is not on disk keeps its
+committed rewards. Two rows change what the learner is fed or
 what it drives rather than the learner, through module-level substitutions in the worker (they
 are experiment knobs, not options of the simulator): the alpha-beta filter's gains (perception)
 and the adaptive controller's reference-model time constant.
@@ -47,12 +49,13 @@ class Row:
     filter_gains: tuple[float, float] | None = None  # alpha-beta filter (alpha, beta)
     reference_tau_s: float | None = None  # adaptive controller's reference model
     run: str | None = None  # read from this finished run instead of training
+    learner: str = "sonql-wide"  # the preset the change is made to
 
 
 ROWS = [
     Row(
         "baseline",
-        "sonql-wide (its Fig. 11 run, trials 0-3); the default sonql-gap is row gap0.95",
+        "sonql-wide (its Fig. 11 run, trials 0-3); sonql-gap is row gap (x2 minibatches)",
         run="runs/fig11-v2",
     ),
     Row(
@@ -123,13 +126,63 @@ ROWS = [
         "controller reference model 0.3 s (not 0.8 s): faster vehicle",
         reference_tau_s=0.3,
     ),
+    # The same protocol on sonql-gap; the default, sonql-own, is the row gap+own+sat.
+    Row("gap", "sonql-gap unchanged", learner="sonql-gap"),
+    Row(
+        "gap+own",
+        "sonql-gap with the vehicle's own velocity as a third input (--own-velocity-input)",
+        {"own_velocity_input": True},
+        learner="sonql-gap",
+    ),
+    Row(
+        "gap+sat",
+        "sonql-gap; a target error saturated at 3 m for 10 periods re-places the vehicle "
+        "(--saturated-reset)",
+        {"saturated_reset": True},
+        learner="sonql-gap",
+    ),
+    Row(
+        "gap+own+sat",
+        "sonql-gap with both: own-velocity input and saturated-error reset: the sonql-own "
+        "preset, the default (float64 run: trials 0-3 of fig11-own to the bit)",
+        {"own_velocity_input": True, "saturated_reset": True},
+        learner="sonql-gap",
+    ),
+    Row(
+        "gap+own+target500",
+        "sonql-gap with the own-velocity input and the target network copied every 500 updates",
+        {"own_velocity_input": True, "learner_overrides": {"target_period": 500}},
+        learner="sonql-gap",
+    ),
+    Row(
+        "gap+own+sat+target500",
+        "sonql-gap with the own-velocity input, the saturated-error reset and target every 500",
+        {
+            "own_velocity_input": True,
+            "saturated_reset": True,
+            "learner_overrides": {"target_period": 500},
+        },
+        learner="sonql-gap",
+    ),
+    Row(
+        "gap+target500",
+        "sonql-gap, target network copied every 500 updates (not 100)",
+        {"learner_overrides": {"target_period": 500}},
+        learner="sonql-gap",
+    ),
+    Row(
+        "gap+expected",
+        "sonql-gap with the Expected-SARSA bootstrap",
+        {"learner_overrides": {"bootstrap": "expected"}},
+        learner="sonql-gap",
+    ),
 ]
 
 
 def _config(row: Row):
     from odin_mj.training import TrainConfig
 
-    return TrainConfig(trials=TRIALS, episodes=EPISODES, learner="sonql-wide", **row.train)
+    return TrainConfig(trials=TRIALS, episodes=EPISODES, learner=row.learner, **row.train)
 
 
 def _patch(row: Row) -> None:
@@ -197,7 +250,10 @@ def table(results: list[dict]) -> str:
         "iterations",
         "",
         "Target following x, camera detector in the loop, epsilon = 0.2 throughout; each row "
-        "is `sonql-wide` with one change. The trial seeds are those of the Fig. 11 run's "
+        "is `sonql-wide` with one change, or, for the rows named gap..., `sonql-gap` with "
+        "one or more changes. The rows were measured while the learner's action-set pass ran "
+        "in float64 (it runs in float32 since; nql.py). The trial seeds are those of the Fig. 11 "
+        "run's "
         "trials 0-3. Regenerate: `training/simulator_ablation.py`.",
         "",
         f"| row | trials >= 900, {head} | >= 900 from e5 | mean e5..e10 | mean e10 | change |",
@@ -234,12 +290,17 @@ def main() -> None:
             for name, k, rewards in pool.imap_unordered(_trial, jobs):
                 print(f"{name} trial {k}: {[round(v) for v in rewards]}", flush=True)
         print(f"{len(jobs)} trials in {time.perf_counter() - started:.0f} s")
+    # Rows whose runs are not here (a fresh clone: runs/ is not committed) keep the rewards
+    # of the committed table, so re-rendering never drops a measured row.
+    table_json = OUT / "sim_ablation.json"
+    committed = {}
+    if table_json.exists():
+        committed = {r["name"]: r["rewards"] for r in json.loads(table_json.read_text())["rows"]}
     results = []
     for r in ROWS:
         x = _finished(r)
-        results.append(
-            {"name": r.name, "what": r.what, "rewards": None if x is None else x.tolist()}
-        )
+        rewards = committed.get(r.name) if x is None else x.tolist()
+        results.append({"name": r.name, "what": r.what, "rewards": rewards})
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "sim_ablation.json").write_text(json.dumps({"trials": TRIALS, "rows": results}))
     text = table(results)

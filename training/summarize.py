@@ -16,19 +16,27 @@ def row(run: Path) -> str:
     conv = json.loads((run / "convergence.json").read_text())
     rewards = np.array([t["episode_rewards"] for t in conv["trials"]], dtype=float)
     cfg = conv["train_config"]
-    name = f"{cfg['learner']}{' ground truth' if cfg['ground_truth'] else ' camera'}"
+    name = cfg["learner"]
+    # Switches set explicitly on the command line (None: the preset's).
+    for key, label in (("own_velocity_input", "own velocity"), ("saturated_reset", "sat. reset")):
+        if cfg.get(key) is not None:
+            name += f" {'+' if cfg[key] else '-'}{label}"
+    name += " ground truth" if cfg["ground_truth"] else " camera"
     counts = " ".join(str(int(c)) for c in (rewards >= 900).sum(axis=0))
     wall = conv.get("wall_time_s", float("nan"))
     return (
         f"| {name} ({conv['behavior']} {conv['dof']}, {rewards.shape[0]} trials; {run.name}) "
-        f"| {counts} "
+        f"| {counts} | {int((rewards[:, 4:] >= 900).all(axis=1).sum())}/{len(rewards)} "
         f"| {rewards[:, -1].mean():.0f} | {wall / 60:.1f} min |"
     )
 
 
 def main(runs: list[str]) -> None:
-    print("| configuration | trials >= 900, e1..e10 | mean at last episode | wall time |")
-    print("|---|---|---|---|")
+    print(
+        "| configuration | trials >= 900, e1..e10 | >= 900 from e5 | mean at last episode "
+        "| wall time |"
+    )
+    print("|---|---|---|---|---|")
     for run in runs:
         print(row(Path(run)))
 
