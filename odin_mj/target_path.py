@@ -22,10 +22,10 @@ danger distance), with a 5 s dwell there, and keeps the follower's desired posit
 water (hull clearance > 3.2 m from every wall and the floor) for about two thirds of the loop.
 At the wall and the floor the follower's desired position has 1.3 m of hull clearance, inside
 Table I's danger band, so obstacle avoidance must hold ODIN short of it, as in the paper's
-Figs. 14-15; the paper's coordination rule and Table I's activation hold ODIN about 2.3 m off a
-face (measured), so the tracking error there is about 1 m by design (section V: "the tracking
-error increased"), and how long a path lingers there sets the mission's RMSE. The ``walls``
-paths go closer and linger about twice as long.
+Figs. 14-15; the learnt obstacle avoidance, merged by the paper's coordination rule, holds
+ODIN 2.0-2.4 m off a face (measured), so the tracking error there is about 1 m by design
+(section V: "the tracking error increased"), and how long a path lingers there sets the
+mission's RMSE. The ``walls`` paths go closer and linger about twice as long.
 
 * ``default.csv`` (period 275 s) starts at (0, 2, -4) with an 8 s dwell, loops through free
   water, then takes the target to x = 6.4 (1.6 m from the right wall x = +8) at z = -3.5 and
