@@ -164,6 +164,20 @@ ROWS = [
         },
         learner="sonql-gap",
     ),
+    # Measured after the action-set pass moved to float32 (nql.py).
+    Row(
+        "paper+own+sat",
+        "Table II's learner (--learner paper) with the own-velocity input and the saturated "
+        "reset (float32)",
+        {"own_velocity_input": True, "saturated_reset": True},
+        learner="paper",
+    ),
+    Row(
+        "wide+own+sat",
+        "sonql-wide (no advantage learning) with the own-velocity input and the saturated "
+        "reset (float32)",
+        {"own_velocity_input": True, "saturated_reset": True},
+    ),
     Row(
         "gap+target500",
         "sonql-gap, target network copied every 500 updates (not 100)",
@@ -252,7 +266,8 @@ def table(results: list[dict]) -> str:
         "Target following x, camera detector in the loop, epsilon = 0.2 throughout; each row "
         "is `sonql-wide` with one change, or, for the rows named gap..., `sonql-gap` with "
         "one or more changes. The rows were measured while the learner's action-set pass ran "
-        "in float64 (it runs in float32 since; nql.py). The trial seeds are those of the Fig. 11 "
+        "in float64 (it runs in float32 since; nql.py), except those marked float32. The trial "
+        "seeds are those of the Fig. 11 "
         "run's "
         "trials 0-3. Regenerate: `training/simulator_ablation.py`.",
         "",
