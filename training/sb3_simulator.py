@@ -11,8 +11,12 @@ batch 32, target copied every 100 steps, one update a step.
 
     .venv/bin/pip install -e ".[reference]"
     OMP_NUM_THREADS=1 .venv/bin/python training/sb3_simulator.py --trials 4 --workers 2
+    OMP_NUM_THREADS=1 .venv/bin/python training/sb3_simulator.py --own-velocity \
+        --out runs/sb3_simulator_own
 
-Writes runs/sb3_simulator/results.json and results.md.
+Writes OUT/results.json and results.md. ``--own-velocity`` gives the DQN the state of the
+default learner, ``sonql-own``: (x_t, v_xt, u_x) with ODIN's own velocity, and the saturated-
+error reset; without it, Table II's (x_t, v_xt) and only the lost-target reset.
 """
 
 from __future__ import annotations
@@ -43,16 +47,18 @@ def _trial(args: tuple[int, int]) -> tuple[int, int, list[float], float]:
     from sb3_reference import DQN_KWARGS  # the stand-in reference's settings
     from stable_baselines3 import DQN
 
+    from odin_mj.control import MAX_SPEED_MPS
     from odin_mj.mission import target_rewards
     from odin_mj.training import TrainConfig, _episode_rng, _make_sim, _trial_seed
 
     torch.set_num_threads(1)
-    k, episodes = args
-    cfg = TrainConfig(episodes=episodes)
+    k, episodes, own = args
+    cfg = TrainConfig(episodes=episodes, own_velocity_input=own, saturated_reset=own)
     trial_seed = _trial_seed(cfg, k)
 
     class FollowX(gym.Env):
-        """The x DOF of target following: observation (x_t, v_xt), Discrete(21) set-points."""
+        """The x DOF of target following: observation (x_t, v_xt[, u_x]), Discrete(21)
+        set-points."""
 
         metadata: dict[str, Any] = {"render_modes": []}
 
@@ -61,7 +67,7 @@ def _trial(args: tuple[int, int]) -> tuple[int, int, list[float], float]:
             self.sim = _make_sim(cfg, trial_seed)
             self.levels = np.linspace(-1.0, 1.0, N_ACTIONS)
             self.action_space = gym.spaces.Discrete(N_ACTIONS)
-            high = np.array([3.0, 0.3], dtype=np.float32)
+            high = np.array([3.0, 0.3, MAX_SPEED_MPS][: 3 if own else 2], dtype=np.float32)
             self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
             self.episode_rewards: list[float] = []
             self._episode = 0
@@ -71,7 +77,8 @@ def _trial(args: tuple[int, int]) -> tuple[int, int, list[float], float]:
 
         def _obs(self, percept) -> np.ndarray:  # noqa: ANN001
             t = percept.target
-            return np.array([t.error[0], t.velocity[0]], dtype=np.float32)
+            state = [t.error[0], t.velocity[0]] + ([percept.own_velocity[0]] if own else [])
+            return np.array(state, dtype=np.float32)
 
         def reset(self, *, seed: int | None = None, options: dict | None = None):  # noqa: ANN202
             super().reset(seed=None)  # the trial's own generators drive the simulator
@@ -107,19 +114,25 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=EPISODES)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument(
+        "--own-velocity",
+        action="store_true",
+        help="observe ODIN's own velocity too, with the saturated-error reset (sonql-own's state)",
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     trials: dict[int, dict] = {}
     start = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:
-        jobs = [(k, args.episodes) for k in range(args.trials)]
+        jobs = [(k, args.episodes, args.own_velocity) for k in range(args.trials)]
         for k, seed, rewards, wall in pool.imap_unordered(_trial, jobs):
             trials[k] = {"trial": k, "seed": seed, "episode_rewards": rewards, "wall_s": wall}
             print(f"trial {k}: {wall:.0f} s, rewards {[round(r) for r in rewards]}", flush=True)
     r = np.array([trials[k]["episode_rewards"] for k in sorted(trials)])
     counts = (r >= THRESHOLD).sum(axis=0).tolist()
     summary = {
-        "task": "odin-mj train target-following --dof x protocol, camera in the loop",
+        "task": "odin-mj train target-following --dof x protocol, camera in the loop"
+        + (", own-velocity input and saturated reset" if args.own_velocity else ""),
         "learner": "stable-baselines3 DQN, see training/sb3_reference.py DQN_KWARGS",
         "trials": [trials[k] for k in sorted(trials)],
         "trials_ge_900": counts,
@@ -129,8 +142,9 @@ def main() -> None:
     (args.out / "results.json").write_text(json.dumps(summary, indent=1))
     from simulator_ablation import table_line
 
+    name = "sb3-dqn+own" if args.own_velocity else "sb3-dqn"
     line = table_line(
-        f"sb3-dqn (simulator, {len(r)} trials)", r, "SB3 DQN 64-64 ReLU, one output per action"
+        f"{name} (simulator, {len(r)} trials)", r, "SB3 DQN 64-64 ReLU, one output per action"
     )
     (args.out / "results.md").write_text(line + "\n")
     print(line)

@@ -36,6 +36,8 @@ RUNS = Path("runs/sim_ablation")
 OUT = Path("renders/learning")
 #: The off-the-shelf reference on the same task and seeds (training/sb3_simulator.py).
 SB3 = Path("renders/learning/sb3_simulator/results.json")
+#: The same with the own-velocity input and the saturated reset (sb3_simulator.py --own-velocity).
+SB3_OWN = Path("renders/learning/sb3_simulator_own/results.json")
 TRIALS = 4
 EPISODES = 10
 THRESHOLD = 900.0
@@ -286,6 +288,10 @@ def table(results: list[dict]) -> str:
             "(training/sb3_simulator.py; 12-13/13 on the stand-in)"
         )
         lines.append(table_line("reference: sb3-dqn", x, what))
+    if SB3_OWN.exists():
+        x = np.array([t["episode_rewards"] for t in json.loads(SB3_OWN.read_text())["trials"]])
+        what = "the same DQN with the own-velocity input and the saturated reset"
+        lines.append(table_line("reference: sb3-dqn+own", x, what))
     return "\n".join(lines) + "\n"
 
 
