@@ -41,7 +41,8 @@ DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
 #: Learner presets. "sonql-own" (the default): "sonql-gap" fed the vehicle's own velocity as a
 #: third input and trained with the saturated-error reset (both switches below; 4 trials of the
 #: simulator ablation, renders/learning/sim_ablation.md: 4/4 trials >= 900 from episode 5, mean
-#: of episodes 5-10 964, against 2/4 and 891 for sonql-gap); "sonql-gap", sonql-wide with
+#: of episodes 5-10 966, against 2/4 and 891 for sonql-gap; Fig. 11, 13 trials: 13/13 from
+#: episode 4, episode-10 mean 966); "sonql-gap", sonql-wide with
 #: advantage learning 0.95 (the best change to the learner itself: 909 against 846) and 2
 #: minibatches a step instead of 4 (the same learning at half the learning cost); "sonql-wide",
 #: SONQL on 32-32 sigmoid layers (the stand-in showed the small networks, not the algorithm,
