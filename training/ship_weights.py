@@ -5,8 +5,8 @@ its learner for that DOF goes into one behavior file, with metadata naming the s
 trial, its seed and its rewards. The replay databases are left out (acting needs none).
 
     .venv/bin/python training/ship_weights.py \
-        --target x=runs/fig11-own y=runs/own-tf-y z=runs/own-tf-z \
-        --obstacle all=runs/train-oa
+        --target x=runs/fig11-own32 y=runs/own32-tf-y z=runs/own32-tf-z \
+        --obstacle all=runs/gap32-oa
 
 Without ``--obstacle`` the shipped obstacle-avoidance file is kept.
 """
