@@ -84,6 +84,11 @@ def policy_map_figure(checkpoint: Path, out: Path, dof: int = 0) -> dict:
     from odin_mj.behavior.behaviors import TargetFollowingBehavior
 
     behavior, meta = TargetFollowingBehavior.load(checkpoint)
+    if behavior.network is not None:
+        raise ValueError(
+            f"{checkpoint}: one network for the three DOFs (network_per=behavior); Fig. 10's "
+            "map is drawn for per-DOF learners"
+        )
     learner = behavior.learners[dof]
     xs = np.linspace(-3, 3, 61)
     vs = np.linspace(-0.3, 0.3, 61)
@@ -133,6 +138,11 @@ def obstacle_map_figure(checkpoint: Path, out: Path) -> dict:
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior
 
     behavior, meta = ObstacleAvoidanceBehavior.load(checkpoint)
+    if behavior.network is not None:
+        raise ValueError(
+            f"{checkpoint}: one network for the three DOFs (network_per=behavior); the map is "
+            "drawn for per-DOF learners"
+        )
     centres = np.linspace(-4, 4, 81)
     actions = {
         "xyz"[d]: [learner.greedy(np.array([c])) for c in centres]
@@ -174,7 +184,8 @@ def learning_figures(run: str | Path, out: str | Path) -> dict:
     if want_fig9:
         read_trace(trace)
     if want_map:
-        _load_checkpoint(conv["behavior"], ckpt)
+        # A behavior with one network for its three DOFs has no per-DOF map to draw.
+        want_map = _load_checkpoint(conv["behavior"], ckpt)
     out = prepare_output_dir(out)
     name = (
         "fig11"
@@ -188,6 +199,7 @@ def learning_figures(run: str | Path, out: str | Path) -> dict:
         result["per_behavior"] = mission_curves_figure(conv, out)
     if want_fig9:
         result["fig9"] = trace_figure(run, out)
+    if want_fig9 and want_map:
         dof = {"x": 0, "y": 1, "z": 2, "all": 0}[conv["dof"]]
         result["fig10"] = policy_map_figure(ckpt, out, dof)
     if conv["behavior"] == "obstacle-avoidance" and want_map:
@@ -270,11 +282,13 @@ def read_trace(path: Path) -> dict:
     return data
 
 
-def _load_checkpoint(behavior: str, path: Path) -> None:
+def _load_checkpoint(behavior: str, path: Path) -> bool:
+    """Check a run's checkpoint; whether it holds per-DOF learners (which the maps draw)."""
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 
     cls = TargetFollowingBehavior if behavior == "target-following" else ObstacleAvoidanceBehavior
-    cls.load(path)  # WeightsError (a ValueError) names a bad file
+    loaded, _ = cls.load(path)  # WeightsError (a ValueError) names a bad file
+    return loaded.network is None
 
 
 def mission_curves_figure(conv: dict, out: Path) -> dict:

@@ -145,7 +145,12 @@ class TrainConfig:
             raise ValueError(
                 f"replace_offset_m must be finite and >= 0, got {self.replace_offset_m}"
             )
-        _nql_config(self)  # unknown or invalid learner overrides fail here, before any work
+        nql = _nql_config(self)  # unknown or invalid learner overrides fail here, before any work
+        if not isinstance(nql, dict) and nql.network_per == "behavior" and self.dof != "all":
+            raise ValueError(
+                "network_per=behavior learns the behavior's three DOFs with one network: "
+                "use --dof all"
+            )
         make_training_config(self)  # and unknown tracker or controller fields
 
     def to_dict(self) -> dict:

@@ -28,6 +28,7 @@ import numpy as np
 
 from odin_mj.behavior.base import Behavior, register_behavior
 from odin_mj.behavior.coordination import BehaviorResponse, normalise
+from odin_mj.behavior.factored import FactoredQLearner, network_config
 from odin_mj.behavior.learner import (
     NeuralQLearner,
     NQLConfig,
@@ -152,7 +153,11 @@ def obstacle_axis_activations(centre: Any) -> np.ndarray:
 
 
 class _PerDofBehavior(Behavior):
-    """One neural Q-learner per learning DOF; the other DOFs are held at 0."""
+    """One neural Q-learner per learning DOF (``learners``); the other DOFs are held at 0.
+
+    With ``config.network_per == "behavior"`` the three DOFs share one network instead
+    (``network``, a ``FactoredQLearner``: the paper's future work) and ``learners`` is empty.
+    """
 
     #: The behavior's name inside its checkpoint files (kept from the first file format).
     stored_name: str = ""
@@ -173,14 +178,33 @@ class _PerDofBehavior(Behavior):
         self.dofs = tuple(sorted({int(d) for d in dofs}))
         if not set(self.dofs) <= {0, 1, 2}:
             raise ValueError(f"dofs must be a subset of (0, 1, 2), got {dofs}")
-        self.learners: dict[int, NeuralQLearner] = {
-            d: NeuralQLearner(self.n_state, self.config, _dof_seed(self.seed, d)) for d in self.dofs
-        }
+        self.learners: dict[int, NeuralQLearner] = {}
+        #: The behavior's one network (``network_per="behavior"``), else None.
+        self.network: FactoredQLearner | None = None
+        if self.config.network_per == "behavior":
+            if self.dofs != (0, 1, 2):
+                raise ValueError(
+                    "one network per behavior learns the three DOFs together: dofs must be "
+                    f"(0, 1, 2), got {self.dofs}"
+                )
+            self.network = FactoredQLearner.for_behavior(self.config, _dof_seed(self.seed, 3))
+        else:
+            self.learners = {
+                d: NeuralQLearner(self.n_state, self.config, _dof_seed(self.seed, d))
+                for d in self.dofs
+            }
 
-    def _respond(self, states: np.ndarray, activation: float, explore: bool) -> BehaviorResponse:
+    def _actions(self, states: np.ndarray, explore: bool) -> np.ndarray:
+        """Each learning DOF's action (3,) for per-DOF states (3, k); held DOFs 0."""
+        if self.network is not None:
+            return self.network.act_all(states, explore=explore)
         v = np.zeros(3)
         for d, learner in self.learners.items():
             v[d] = learner.act(states[d], explore=explore)
+        return v
+
+    def _respond(self, states: np.ndarray, activation: float, explore: bool) -> BehaviorResponse:
+        v = self._actions(states, explore)
         return BehaviorResponse(normalise(v), min(max(float(activation), 0.0), 1.0))
 
     def _learn(
@@ -190,8 +214,13 @@ class _PerDofBehavior(Behavior):
         rewards: np.ndarray,
         states: np.ndarray,
     ) -> np.ndarray:
-        td = np.full(3, np.nan)
         action = np.asarray(applied_action, dtype=np.float64).reshape(3)
+        if self.network is not None:
+            # One transition of the behavior, its reward the sum of the DOFs' critics; the
+            # network's one TD error is returned for every DOF.
+            td = self.network.update_all(prev_states, action, float(np.sum(rewards)), states)
+            return np.full(3, td)
+        td = np.full(3, np.nan)
         for d, learner in self.learners.items():
             td[d] = learner.update(prev_states[d], float(action[d]), float(rewards[d]), states[d])
         return td
@@ -214,6 +243,11 @@ class _PerDofBehavior(Behavior):
             "learners": {
                 DOF_NAMES[d]: lr.checkpoint(include_replay) for d, lr in self.learners.items()
             },
+            **(
+                {"network": self.network.checkpoint(include_replay)}
+                if self.network is not None
+                else {}
+            ),
             "metadata": dict(metadata or {}),
         }
         write_checkpoint(path, payload)
@@ -238,6 +272,13 @@ class _PerDofBehavior(Behavior):
             raise WeightsError(f"{path}: invalid behavior checkpoint ({exc})") from exc
         if expected_config is not None and config != expected_config:
             raise WeightsError(f"{path}: config differs from the expected one")
+        if behavior.network is not None:
+            if "network" not in data:
+                raise WeightsError(f"{path}: no behavior network in the file")
+            behavior.network = FactoredQLearner.from_checkpoint(
+                data["network"], network_config(config), source=f"{path} [network]"
+            )
+            return behavior, dict(data.get("metadata", {}))
         for d in behavior.dofs:
             if DOF_NAMES[d] not in saved:
                 raise WeightsError(f"{path}: no learner for DOF {DOF_NAMES[d]}")
@@ -308,9 +349,7 @@ class TargetFollowingBehavior(_PerDofBehavior):
     def respond(self, percept: Any, explore: bool = False) -> BehaviorResponse:
         """``respond_state`` on a percept (its target state and the vehicle's own velocity)."""
         t = percept.target
-        return self.respond_state(
-            t.error, t.velocity, t.activation, explore, percept.own_velocity
-        )
+        return self.respond_state(t.error, t.velocity, t.activation, explore, percept.own_velocity)
 
     def rewards(self, percept: Any) -> np.ndarray:
         """Table II's critic per DOF on a percept (``target_rewards``)."""
@@ -424,9 +463,7 @@ class ObstacleAvoidanceBehavior(_PerDofBehavior):
         (``BehaviorResponse.axis_activation``), for the per-axis hybrid node.
         """
         centre = _per_dof(centre, "centre")
-        v = np.zeros(3)
-        for d, learner in self.learners.items():
-            v[d] = learner.act(centre[d : d + 1], explore=explore)
+        v = self._actions(centre[:, None], explore)
         if not explore:
             v = v * (np.abs(centre) < _SONAR_RANGE)
         return BehaviorResponse(

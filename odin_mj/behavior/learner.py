@@ -184,6 +184,16 @@ class NQLConfig:
     so late learning settles instead of moving a converged policy about (half the step size
     after this many updates). 0: constant step size, as in the paper."""
 
+    network_per: str = "dof"
+    """What one network learns. "dof" (the paper, section V: "each degree of freedom was
+    implemented independently"): every DOF of a behavior has its own learner with its own
+    state, action and reward. "behavior" (the paper's future work, section VI: one RL function
+    per behavior): one network for the behavior's three DOFs, Q(s, a_x, a_y, a_z) with the
+    state of all three DOFs, trained on the sum of the DOFs' rewards, over a factored action
+    set: Q(s, a) = Q(s, x, a_x) + Q(s, y, a_y) + Q(s, z, a_z), one network evaluated with a
+    DOF selector input (``odin_mj.behavior.factored``, which says why factored and not a joint
+    set)."""
+
     def __post_init__(self) -> None:
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             raise ValueError(
@@ -217,6 +227,8 @@ class NQLConfig:
             raise ValueError(f"lr_decay_updates must be >= 0, got {self.lr_decay_updates}")
         if self.replay_priority < 0:
             raise ValueError(f"replay_priority must be >= 0, got {self.replay_priority}")
+        if self.network_per not in ("dof", "behavior"):
+            raise ValueError(f"network_per must be 'dof' or 'behavior', got {self.network_per!r}")
         if self.replay_replace not in ("fifo", "nearest"):
             raise ValueError(
                 f"replay_replace must be 'fifo' or 'nearest', got {self.replay_replace!r}"
@@ -567,7 +579,7 @@ class NeuralQLearner:
 
 
 def replayed_update(
-    learner: Any, s: np.ndarray, action: float, reward: float, s2: np.ndarray
+    learner: Any, s: np.ndarray, action: Any, reward: float, s2: np.ndarray
 ) -> float:
     """The update schedule of ``NeuralQLearner.update`` on scaled states ``s``, ``s2``: online
     (one step on this sample) without a replay database, else the sample pushed and
@@ -575,7 +587,10 @@ def replayed_update(
     and ``_learn(x, rewards, next_states) -> TDs`` shares it (the torch comparison learner of
     ``learner_bench`` does). Returns this sample's TD error before the step."""
     cfg = learner.config
-    a = min(max(float(action), -1.0), 1.0)
+    if np.ndim(action) == 0:
+        a = min(max(float(action), -1.0), 1.0)
+    else:  # one action per DOF (a factored learner, odin_mj.behavior.factored)
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
     if learner._replay is None:
         return float(learner._learn(np.append(s, a)[None, :], float(reward), s2[None, :])[0])
     rep = learner._replay

@@ -20,14 +20,18 @@ __all__ = ["ReplayBuffer"]
 
 
 class ReplayBuffer:
-    """Ring buffer of ``size`` learning samples of ``n_state`` state inputs each.
+    """Ring buffer of ``size`` learning samples of ``n_state`` state inputs each, with one
+    applied action per sample (``actions`` of shape (size,)) or, for a learner of several
+    DOFs at once, ``n_action`` of them (shape (size, n_action)).
 
     Priorities are stored already raised to the prioritised-replay exponent, so a prioritised
     draw is one cumsum and one search."""
 
-    def __init__(self, size: int, n_state: int) -> None:
+    def __init__(self, size: int, n_state: int, n_action: int = 1) -> None:
+        if n_action < 1:
+            raise ValueError(f"n_action must be >= 1, got {n_action}")
         self.states = np.zeros((size, n_state))
-        self.actions = np.zeros(size)
+        self.actions = np.zeros(size) if n_action == 1 else np.zeros((size, n_action))
         self.rewards = np.zeros(size)
         self.next_states = np.zeros((size, n_state))
         self.priorities = np.zeros(size)
@@ -36,10 +40,10 @@ class ReplayBuffer:
         self.head = 0
         """Slot the next sample goes to while filling, or under "fifo" replacement."""
 
-    def push(self, s: np.ndarray, a: float, r: float, s2: np.ndarray, nearest: bool) -> int:
+    def push(self, s: np.ndarray, a, r: float, s2: np.ndarray, nearest: bool) -> int:  # noqa: ANN001
         """Store one sample; ``nearest``: a full database replaces its nearest sample instead
         of its oldest. Returns the slot written."""
-        size = len(self.actions)
+        size = len(self.rewards)
         if self.count < size or not nearest:
             i = self.head
             self.head = (i + 1) % size
@@ -49,7 +53,8 @@ class ReplayBuffer:
             d *= d
             dist = d.sum(axis=1)
             da = self.actions - a
-            dist += da * da
+            da *= da
+            dist += da if da.ndim == 1 else da.sum(axis=1)
             i = int(np.argmin(dist))
         self.states[i], self.actions[i], self.rewards[i], self.next_states[i] = s, a, r, s2
         # A new sample gets the highest stored priority (at least 1): it is replayed soon.
