@@ -9,7 +9,9 @@ trial, its seed and its rewards. The replay databases are left out (acting needs
         --obstacle all=runs/gap32-oa
 
 Without ``--obstacle`` the shipped obstacle-avoidance file is kept (rewritten without replay
-databases, in the current checkpoint format). The files are checkpoints in the format of
+databases, in the current checkpoint format; copied into an ``--out`` elsewhere). A run of one
+network per behavior (``network_per="behavior"``) is given as ``all=RUN``: its best trial's
+network is the behavior. The files are checkpoints in the format of
 odin_mj/behavior/checkpoint.py (npz + JSON header, no pickle);
 training/convert_checkpoint.py rewrites older (torch) ones.
 """
@@ -46,6 +48,18 @@ def assemble(cls, sources: dict[str, Path], out: Path) -> dict:  # noqa: ANN001
             raise ValueError(f"{run}: trained on another velocity input than the other DOFs")
         loaded, _ = cls.load(run / "trials" / f"trial_{k:02d}.ckpt")
         dofs = range(3) if dof_name == "all" else [DOF_INDEX[dof_name]]
+        if loaded.network is not None:  # one network for the three DOFs: the whole behavior
+            if len(sources) != 1 or dof_name != "all":
+                raise ValueError(f"{run}: one network for all DOFs; give it alone as all=RUN")
+            behavior = loaded
+            meta["sources"]["xyz"] = {
+                "run": str(run),
+                "trial": k,
+                "seed": trial["seed"],
+                "episode_rewards": trial["episode_rewards"],
+                "reward_reached": trial["episode_rewards"][-1],
+            }
+            continue
         if behavior is None:
             behavior = cls(loaded.config, loaded.seed, (0, 1, 2))
         for d in dofs:
@@ -83,8 +97,9 @@ def main() -> None:
     ):
         name = cls.weights_file
         if not items:
-            # Kept as shipped; rewritten without replay databases if it still has them.
-            kept, meta = cls.load(out / name)
+            # Kept as shipped (copied from the shipped folder into another --out); rewritten
+            # without replay databases if it still has them.
+            kept, meta = cls.load(out / name if (out / name).exists() else WEIGHTS_DIR / name)
             kept.save(out / name, meta, include_replay=False)
             print(name, "kept as shipped")
             continue

@@ -206,13 +206,41 @@ def bench_training(iterations: int = 200, make_behavior=None) -> dict:  # noqa: 
     t0 = time.perf_counter()
     training.run_episode(cfg, env, behavior, np.random.default_rng(0))
     total = time.perf_counter() - t0
+    floor_s = _training_floor_s(env)
     env.task.close()
     out = {"train_iterations_per_s": iterations / total}
     for key, value in spent.items():
         out[f"train_share_{key}"] = value / total
     out["train_share_control_and_other"] = 1.0 - sum(spent.values()) / total
     out["learning_over_physics"] = spent["learning"] / spent["physics"]
+    out["train_floor_iterations_per_s"] = 1.0 / floor_s
+    out["train_fraction_of_floor"] = out["train_iterations_per_s"] * floor_s
     return out
+
+
+def _training_floor_s(env, periods: int = 100) -> float:  # noqa: ANN001
+    """Seconds one behavior period costs with no Python in it: the period's MuJoCo steps as
+    our loop takes them (one `mj_step` call per control tick, sensors off), from the state
+    training left, and one frame of the same onboard camera. No loop that steps this plant
+    and renders this camera once a period can beat it here; `train_fraction_of_floor` says
+    how close the training loop comes (best of 3 runs of `periods` periods)."""
+    physics = env.physics
+    m, d = physics.model.ptr, physics.data.ptr
+    vehicle, camera = physics.vehicle, env.task.perception._camera
+    ticks = round(env.task.config.period_s / vehicle.control_period_s)
+    flags = m.opt.disableflags
+    m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+    def periods_run() -> None:
+        for _ in range(periods):
+            for _ in range(ticks):
+                mujoco.mj_step(m, d, vehicle.substeps)
+            camera.render()
+
+    try:
+        return _best_of(periods_run, repeats=3) / periods
+    finally:
+        m.opt.disableflags = flags
 
 
 BENCHES.append(bench_training)
