@@ -22,6 +22,8 @@ def row(run: Path) -> str:
     for key, label in switches if conv["behavior"] in ("target-following", "mission") else ():
         if cfg.get(key) is not None:
             name += f" {'+' if cfg[key] else '-'}{label}"
+    for key, value in sorted(cfg.get("learner_overrides", {}).items()):
+        name += f" {key}={json.dumps(value)}"
     name += " ground truth" if cfg["ground_truth"] else " camera"
     counts = " ".join(str(int(c)) for c in (rewards >= 900).sum(axis=0))
     wall = conv.get("wall_time_s", float("nan"))
