@@ -8,7 +8,6 @@ of every trial per episode, the mean bold), with a JSON of what is drawn.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
