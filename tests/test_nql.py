@@ -125,6 +125,19 @@ def test_paper_presets_match_tables() -> None:
     assert NeuralQLearner(2, tf).actions[1] - NeuralQLearner(2, tf).actions[0] == pytest.approx(0.1)
 
 
+def test_sonql_sgd_preset_keeps_the_tables_networks_and_sgd() -> None:
+    from odin_mj.behavior.presets import learner_config
+
+    tf = learner_config("sonql-sgd", "target_following")
+    oa = learner_config("sonql-sgd", "obstacle_avoidance")
+    assert (tf.hidden, oa.hidden) == ((4, 2), (5, 3))  # Tables II and I
+    for cfg in (tf, oa):
+        assert (cfg.optimizer, cfg.alpha, cfg.gamma, cfg.epsilon) == ("sgd", 0.1, 0.9, 0.2)
+        assert not cfg.input_scaling and cfg.hidden_activation == "logistic"
+        assert (cfg.replay_size, cfg.updates_per_step, cfg.target_period) == (10000, 4, 100)
+        assert cfg.action_gap == 0.5
+
+
 def test_config_dict_round_trip() -> None:
     for cfg in (*CONFIGS, NQLConfig.paper("obstacle_avoidance")):
         assert NQLConfig.from_dict(cfg.to_dict()) == cfg

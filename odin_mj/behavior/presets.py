@@ -14,6 +14,12 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
 - ``sonql-gap`` (the default): ``sonql-wide`` with advantage learning 0.95 (the best change to
   the learner itself in the simulator ablation, 909 against 846) and 2 minibatches a step
   instead of 4 (the same learning at half the cost).
+- ``sonql-sgd``: Tables I-II's networks and the paper's SGD (alpha 0.1, unscaled inputs) with a
+  replayed database of 10000 samples (4 minibatches of 32 a step), a target network copied
+  every 100 updates and advantage learning 0.5: the best recipe for Table II's 4-2 network
+  measured on the tuning seed (docs/results.md, "Table II's network"). Adam, input scaling,
+  tanh units, prioritised or nearest-sample replay, TD clipping and a gap of 0.9 or 0.95 each
+  did worse on the 4-2 network there.
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
 target error re-places the vehicle, are training settings (``TrainConfig``), not presets.
@@ -32,6 +38,9 @@ WIDE_HIDDEN = (32, 32)
 #: What "sonql-gap" changes in "sonql-wide" (NQLConfig fields).
 GAP_OVERRIDES = {"action_gap": 0.95, "updates_per_step": 2}
 
+#: What "sonql-sgd" adds to "paper" (NQLConfig fields).
+SGD_REPLAY = {"replay_size": 10000, "updates_per_step": 4, "target_period": 100, "action_gap": 0.5}
+
 #: name -> f(table_preset, **overrides) -> NQLConfig.
 LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     "sonql-gap": lambda table, **o: NQLConfig.sonql(
@@ -39,6 +48,7 @@ LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     ),
     "sonql-wide": lambda table, **o: NQLConfig.sonql(table, **{"hidden": WIDE_HIDDEN, **o}),
     "sonql": lambda table, **o: NQLConfig.sonql(table, **o),
+    "sonql-sgd": lambda table, **o: NQLConfig.paper(table, **{**SGD_REPLAY, **o}),
     "paper": lambda table, **o: NQLConfig.paper(table, **o),
 }
 DEFAULT_LEARNER = "sonql-gap"
