@@ -14,6 +14,8 @@ KEYS = {
     "train_share_rendering",
     "train_share_detection",
     "train_share_learning",
+    "train_floor_iterations_per_s",
+    "train_fraction_of_floor",
 }
 
 

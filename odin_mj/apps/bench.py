@@ -206,7 +206,7 @@ def bench_training(iterations: int = 200, make_behavior=None) -> dict:  # noqa: 
     t0 = time.perf_counter()
     training.run_episode(cfg, env, behavior, np.random.default_rng(0))
     total = time.perf_counter() - t0
-    floor_s = _training_floor_s(env)
+    floor_s = _training_floor_s(env, periods=max(10, min(100, iterations)))
     env.task.close()
     out = {"train_iterations_per_s": iterations / total}
     for key, value in spent.items():
