@@ -18,19 +18,22 @@ from odin_mj.apps.outputs import atomic_savefig, atomic_write_json, prepare_outp
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", help="LABEL=RUN (a train output folder)")
+    parser.add_argument("runs", nargs="+", help="LABEL=RUN (a train output folder; the last = splits)")
     parser.add_argument("--out", required=True, help="output folder (curves.png, curves.json)")
     parser.add_argument("--name", default="curves", help="file name stem")
     args = parser.parse_args()
     runs = {}
     for item in args.runs:
-        label, sep, run = item.partition("=")
+        label, sep, run = item.rpartition("=")
         if not sep or not label or not run:
             parser.error(f"expected LABEL=RUN, got {item!r}")
         runs[label] = Path(run)
     curves = {}
     for label, run in runs.items():
-        conv = read_convergence(run)  # checked before anything is written
+        try:
+            conv = read_convergence(run)  # checked before anything is written
+        except (OSError, ValueError) as exc:
+            parser.error(str(exc))
         rewards = np.array([t["episode_rewards"] for t in conv["trials"]], dtype=float)
         curves[label] = {
             "run": str(run),
