@@ -53,10 +53,10 @@ def _suite_test_module() -> types.ModuleType:
 
 _suite_test = _suite_test_module()
 
+
 class SuiteTest(_suite_test.SuiteTest):
     """dm_control's ``SuiteTest``, every test as it wrote it, on our tasks; pytest collects it
     here."""
-
 
 
 def test_the_real_dm_control_suite_is_back() -> None:

@@ -82,8 +82,12 @@ def test_behavior_controller_acts_on_observations_like_the_mission_agent():
 
 
 def test_flat_observation_spec_matches_the_flat_observation():
-    env = suite.load("odin", "follow", task_kwargs={"random": 0, "time_limit": 3.0},
-                     environment_kwargs={"flat_observation": True})
+    env = suite.load(
+        "odin",
+        "follow",
+        task_kwargs={"random": 0, "time_limit": 3.0},
+        environment_kwargs={"flat_observation": True},
+    )
     spec = env.observation_spec()
     ts = env.reset()
     assert set(spec) == set(ts.observation) == {"observations"}
@@ -93,10 +97,12 @@ def test_flat_observation_spec_matches_the_flat_observation():
 
 def test_follow_x_observations_with_and_without_own_velocity():
     with_own = suite.load("odin", "follow_x", task_kwargs={"random": 0})
-    assert list(with_own.observation_spec()) == [
-        "target_error", "target_velocity", "velocity_body"]
-    without = suite.load("odin", "follow_x", task_kwargs={"random": 0, "own_velocity": False,
-                                                          "saturated_reset": False})
+    assert list(with_own.observation_spec()) == ["target_error", "target_velocity", "velocity_body"]
+    without = suite.load(
+        "odin",
+        "follow_x",
+        task_kwargs={"random": 0, "own_velocity": False, "saturated_reset": False},
+    )
     assert list(without.observation_spec()) == ["target_error", "target_velocity"]
     assert not without.task.config.saturated_counts_as_lost
     assert with_own.task.config.saturated_counts_as_lost
@@ -125,5 +131,7 @@ def test_reward_colours_the_hull_only_when_asked():
     np.testing.assert_allclose(colours["target"], colours["target_default"])  # never tinted
     plain = suite.load("odin", "follow", task_kwargs={"random": 0})
     plain.reset()
-    np.testing.assert_allclose(plain.physics.named.model.mat_rgba["self"],
-                               plain.physics.named.model.mat_rgba["self_default"])
+    np.testing.assert_allclose(
+        plain.physics.named.model.mat_rgba["self"],
+        plain.physics.named.model.mat_rgba["self_default"],
+    )

@@ -18,7 +18,9 @@ from odin_mj.apps.outputs import atomic_savefig, atomic_write_json, prepare_outp
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", help="LABEL=RUN (a train output folder; the last = splits)")
+    parser.add_argument(
+        "runs", nargs="+", help="LABEL=RUN (a train output folder; the last = splits)"
+    )
     parser.add_argument("--out", required=True, help="output folder (curves.png, curves.json)")
     parser.add_argument("--name", default="curves", help="file name stem")
     args = parser.parse_args()

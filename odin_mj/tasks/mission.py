@@ -156,7 +156,7 @@ class OdinTask(base.Task):
 
     | observation | shape | unit | source |
     |---|---|---|---|
-    | target_error | 3 | m | camera detector: target (body) - (5, 0, 0), clipped [-3, 3] (Table II) |
+    | target_error | 3 | m | camera: target (body) - (5, 0, 0), clipped [-3, 3] (Table II) |
     | target_velocity | 3 | m/s | alpha-beta tracker, clipped [-0.3, 0.3] (Table II) |
     | target_visible | 1 | 0/1 | detection this period (target following's activation) |
     | obstacle_centre | 3 | m | sonar gravity centre per axis, [-4, 4] (Table I) |
