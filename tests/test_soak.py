@@ -166,3 +166,29 @@ def test_interrupted_mission_leaves_no_finished_outputs(tmp_path, sig, video):
     assert "metrics.json" not in left
     assert not [name for name in left if name.startswith(".")], left  # no partial files
     assert "mission.mp4" not in left
+
+
+def test_sigterm_inside_a_ctypes_call_is_still_an_interruption(monkeypatch, capsys):
+    """A SIGTERM whose handler raises inside a C call made through ctypes (PyOpenGL renders
+    that way) reaches Python as ctypes.ArgumentError("argument 1: Interrupted: SIGTERM"):
+    still exit 143 with the one interruption line, not a traceback (seen once in CI)."""
+    import ctypes
+
+    from odin_mj.apps import cli
+
+    def run_hit_in_a_c_call(args):  # noqa: ANN001, ARG001
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler raises here
+        except KeyboardInterrupt as exc:  # what ctypes does with an error while converting
+            raise ctypes.ArgumentError(f"argument 1: {type(exc).__name__}: {exc}") from None
+        raise AssertionError("SIGTERM was not delivered")
+
+    monkeypatch.setattr(cli, "_run", run_hit_in_a_c_call)
+    assert main(["mission", "--seconds", "5", "--no-video"]) == 128 + int(signal.SIGTERM)
+    err = capsys.readouterr().err
+    assert "odin-mj mission: interrupted (SIGTERM)" in err and "Traceback" not in err
+    # Without a signal, an unexpected error is still an error, not an "interruption".
+    monkeypatch.setattr(cli, "_run", lambda args: (_ for _ in ()).throw(RuntimeError("bug")))
+    with pytest.raises(RuntimeError, match="bug"):
+        main(["mission", "--seconds", "5", "--no-video"])

@@ -483,12 +483,17 @@ class Interrupted(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def _sigterm_as_interrupt():
+def _sigterm_as_interrupt(received: list[int]):
+    """SIGTERM raises `Interrupted` where the command is; its number is also appended to
+    `received`, because a handler that raises inside a C call made through ctypes (PyOpenGL's
+    rendering) reaches Python as `ctypes.ArgumentError("argument 1: Interrupted: SIGTERM")`,
+    not as the exception it raised."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):  # noqa: ANN001, ARG001
+        received.append(signum)
         raise Interrupted(signum)
 
     previous = signal.signal(signal.SIGTERM, handler)
@@ -504,17 +509,25 @@ def main(argv: list[str] | None = None) -> int:
     if extra:  # reported by the command's parser, so that the line names the command
         parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     where = f"{parser.prog} {args.command}"
+    received: list[int] = []
     try:
-        with _sigterm_as_interrupt():
+        with _sigterm_as_interrupt(received):
             return _run(args)
-    except (ValueError, OSError) as exc:  # bad input (WeightsError is a ValueError): no traceback
-        print(f"{where}: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: outputs are left unfinished
-        signum = getattr(exc, "signum", signal.SIGINT)
-        name = signal.Signals(signum).name
-        print(f"\n{where}: interrupted ({name}); no finished outputs written", file=sys.stderr)
-        return 128 + int(signum)
+        return _interrupted(where, getattr(exc, "signum", signal.SIGINT))
+    except Exception as exc:
+        if received:  # SIGTERM, seen through whatever a C call turned it into
+            return _interrupted(where, received[0])
+        if isinstance(exc, (ValueError, OSError)):  # bad input (WeightsError is a ValueError)
+            print(f"{where}: error: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        raise
+
+
+def _interrupted(where: str, signum: int) -> int:
+    name = signal.Signals(signum).name
+    print(f"\n{where}: interrupted ({name}); no finished outputs written", file=sys.stderr)
+    return 128 + int(signum)
 
 
 def _check_video_tools() -> None:
