@@ -47,32 +47,26 @@ def assemble(cls, sources: dict[str, Path], out: Path) -> dict:  # noqa: ANN001
         if meta.setdefault("velocity_input", velocity_input) != velocity_input:
             raise ValueError(f"{run}: trained on another velocity input than the other DOFs")
         loaded, _ = cls.load(run / "trials" / f"trial_{k:02d}.ckpt")
-        dofs = range(3) if dof_name == "all" else [DOF_INDEX[dof_name]]
+        source = {
+            "run": str(run),
+            "trial": k,
+            "seed": trial["seed"],
+            "episode_rewards": trial["episode_rewards"],
+            "reward_reached": trial["episode_rewards"][-1],
+        }
         if loaded.network is not None:  # one network for the three DOFs: the whole behavior
             if len(sources) != 1 or dof_name != "all":
                 raise ValueError(f"{run}: one network for all DOFs; give it alone as all=RUN")
             behavior = loaded
-            meta["sources"]["xyz"] = {
-                "run": str(run),
-                "trial": k,
-                "seed": trial["seed"],
-                "episode_rewards": trial["episode_rewards"],
-                "reward_reached": trial["episode_rewards"][-1],
-            }
+            meta["sources"]["xyz"] = source
             continue
         if behavior is None:
             behavior = cls(loaded.config, loaded.seed, (0, 1, 2))
-        for d in dofs:
+        for d in range(3) if dof_name == "all" else [DOF_INDEX[dof_name]]:
             if loaded.config != behavior.config:
                 raise ValueError(f"{run}: learner config differs from the other DOFs'")
             behavior.learners[d] = loaded.learners[d]
-            meta["sources"]["xyz"[d]] = {
-                "run": str(run),
-                "trial": k,
-                "seed": trial["seed"],
-                "episode_rewards": trial["episode_rewards"],
-                "reward_reached": trial["episode_rewards"][-1],
-            }
+            meta["sources"]["xyz"[d]] = source
     behavior.save(out, meta, include_replay=False)  # the databases are for resuming only
     return meta
 

@@ -75,6 +75,14 @@ def trace_figure(run: Path, out: Path, episode: int = 0) -> dict:
     return {"episode": episode, "n": len(rows)}
 
 
+def _require_per_dof(behavior, checkpoint: Path) -> None:  # noqa: ANN001
+    if behavior.network is not None:
+        raise ValueError(
+            f"{checkpoint}: one network for the three DOFs (network_per=behavior); the state/"
+            "action maps are drawn for per-DOF learners"
+        )
+
+
 def policy_map_figure(checkpoint: Path, out: Path, dof: int = 0) -> dict:
     """Greedy a_x over a grid of x_t and v_xt for a learnt target-following net (Fig. 10).
 
@@ -84,11 +92,7 @@ def policy_map_figure(checkpoint: Path, out: Path, dof: int = 0) -> dict:
     from odin_mj.behavior.behaviors import TargetFollowingBehavior
 
     behavior, meta = TargetFollowingBehavior.load(checkpoint)
-    if behavior.network is not None:
-        raise ValueError(
-            f"{checkpoint}: one network for the three DOFs (network_per=behavior); Fig. 10's "
-            "map is drawn for per-DOF learners"
-        )
+    _require_per_dof(behavior, checkpoint)
     learner = behavior.learners[dof]
     xs = np.linspace(-3, 3, 61)
     vs = np.linspace(-0.3, 0.3, 61)
@@ -138,11 +142,7 @@ def obstacle_map_figure(checkpoint: Path, out: Path) -> dict:
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior
 
     behavior, meta = ObstacleAvoidanceBehavior.load(checkpoint)
-    if behavior.network is not None:
-        raise ValueError(
-            f"{checkpoint}: one network for the three DOFs (network_per=behavior); the map is "
-            "drawn for per-DOF learners"
-        )
+    _require_per_dof(behavior, checkpoint)
     centres = np.linspace(-4, 4, 81)
     actions = {
         "xyz"[d]: [learner.greedy(np.array([c])) for c in centres]

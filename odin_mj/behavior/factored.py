@@ -138,15 +138,7 @@ class FactoredQLearner(NeuralQLearner):
         """One gradient step on a batch x = (scaled full state, 3 actions) of summed Q."""
         cfg = self.config
         n, full, applied = len(x), x[:, : self.n_full], x[:, self.n_full :]
-        next_rows = self._rows(next_states)
-        q_next = self._q_all(next_rows, target=True)
-        if cfg.double_q:
-            best = np.argmax(self._q_all(next_rows), axis=1)
-            v_next = q_next[np.arange(len(best)), best]
-        else:
-            v_next = q_next.max(axis=1)
-        if cfg.bootstrap == "expected":
-            v_next = (1.0 - cfg.epsilon) * v_next + cfg.epsilon * q_next.mean(axis=1)
+        v_next = self._next_values(self._rows(next_states))  # per DOF: sum for the joint max
         targets = rewards + cfg.gamma * v_next.reshape(n, N_DOFS).sum(axis=1)
 
         rows = self._rows(full)
@@ -160,12 +152,4 @@ class FactoredQLearner(NeuralQLearner):
                 v_now = self._q_all(rows, target=True).max(axis=1)
                 q_ref = self._net.output(self._target, inputs).reshape(n, N_DOFS).sum(axis=1)
             targets = targets - cfg.action_gap * (v_now.reshape(n, N_DOFS).sum(axis=1) - q_ref)
-        td = targets - q_sa
-        td_grad = td if cfg.td_clip is None else np.clip(td, -cfg.td_clip, cfg.td_clip)
-        # L = mean over samples of 0.5 TD^2; each of a sample's three rows carries its dL/dQ.
-        dloss = np.repeat(td_grad * (-1.0 / n), N_DOFS)[:, None]
-        self._net.backprop(self._params, acts, dloss, self._grads)
-        self._step()
-        self.n_updates += 1
-        self._update_target()
-        return td
+        return self._descend(acts, targets - q_sa, rows_per_sample=N_DOFS)

@@ -444,15 +444,7 @@ class NeuralQLearner:
     ) -> np.ndarray:
         """One gradient step on a batch of (scaled state, action) inputs x; returns the TDs."""
         cfg = self.config
-        q_next = self._q_all(next_states, target=True)
-        if cfg.double_q:
-            best = np.argmax(self._q_all(next_states), axis=1)
-            max_next = q_next[np.arange(len(best)), best]
-        else:
-            max_next = q_next.max(axis=1)
-        if cfg.bootstrap == "expected":  # the epsilon-greedy policy's own value
-            max_next = (1.0 - cfg.epsilon) * max_next + cfg.epsilon * q_next.mean(axis=1)
-        targets = rewards + cfg.gamma * max_next
+        targets = rewards + cfg.gamma * self._next_values(next_states)
 
         acts = self._net.forward(self._params, x)
         q_sa = acts[-1][:, 0]
@@ -464,10 +456,31 @@ class NeuralQLearner:
                 v_now = self._q_all(states_now, target=True).max(axis=1)
                 q_ref = self._net.output(self._target, x)
             targets = targets - cfg.action_gap * (v_now - q_ref)
-        td = targets - q_sa
+        return self._descend(acts, targets - q_sa)
+
+    def _next_values(self, next_states: np.ndarray) -> np.ndarray:
+        """The bootstrap value of each scaled next state (B,): max_a' Q(s', a') from the
+        target network (double Q: at the online network's argmax; "expected": the
+        epsilon-greedy policy's own value)."""
+        cfg = self.config
+        q_next = self._q_all(next_states, target=True)
+        if cfg.double_q:
+            best = np.argmax(self._q_all(next_states), axis=1)
+            v_next = q_next[np.arange(len(best)), best]
+        else:
+            v_next = q_next.max(axis=1)
+        if cfg.bootstrap == "expected":  # the epsilon-greedy policy's own value
+            v_next = (1.0 - cfg.epsilon) * v_next + cfg.epsilon * q_next.mean(axis=1)
+        return v_next
+
+    def _descend(self, acts: list[np.ndarray], td: np.ndarray, rows_per_sample: int = 1):  # noqa: ANN202
+        """One optimiser step on L = mean over samples of 0.5 TD^2 (a Huber loss with
+        ``td_clip``) from ``forward``'s activations, each sample's dL/dQ carried by its
+        ``rows_per_sample`` consecutive network rows; then the target network. Returns td."""
+        cfg = self.config
         td_grad = td if cfg.td_clip is None else np.clip(td, -cfg.td_clip, cfg.td_clip)
-        # dL/dQ of L = mean(0.5 * TD^2) (with a clipped TD: a Huber loss)
-        self._net.backprop(self._params, acts, td_grad[:, None] * (-1.0 / len(td)), self._grads)
+        dloss = np.repeat(td_grad * (-1.0 / len(td)), rows_per_sample)[:, None]
+        self._net.backprop(self._params, acts, dloss, self._grads)
         self._step()
         self.n_updates += 1
         self._update_target()
