@@ -181,3 +181,24 @@ def test_train_with_one_network_per_behavior(tmp_path: Path) -> None:
     json.loads((tmp_path / "run" / "convergence.json").read_text())
     with pytest.raises(ValueError, match="use --dof all"):
         TrainConfig(dof="x", learner_overrides={"network_per": "behavior"})
+
+
+def test_recycling_reads_every_dof_row_of_the_newest_samples() -> None:
+    """Unit recycling on one behavior network: each sample gives one row per DOF (its state,
+    selector and that DOF's applied action); a saturated unit is renewed, Q kept."""
+    learner = FactoredQLearner.for_behavior(_config(recycle_period=50, recycle_samples=40), 0)
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        s = _states(rng)
+        learner.update_all(s, learner.act_all(s), 1.0, _states(rng))
+    rows = learner._recycle_inputs()
+    assert rows.shape == (40 * N_DOFS, learner.n_state + 1)
+    newest = (learner._replay.head - 1) % learner._replay.count
+    np.testing.assert_array_equal(rows[:N_DOFS, -1], learner._replay.actions[newest])
+    np.testing.assert_array_equal(rows[:N_DOFS, learner.n_full : -1], np.eye(N_DOFS))
+    learner._params[1][5] = 40.0  # a first-layer unit saturated: constant output
+    learner._params[0][5] = 0.0
+    learner._form_online = None
+    q = learner._q_all(rows[:, :-1])
+    assert learner._recycle() == 1
+    np.testing.assert_allclose(learner._q_all(rows[:, :-1]), q, atol=1e-5)

@@ -58,6 +58,8 @@ EVERYTHING = NQLConfig.paper(
 )
 CONFIGS = [PAPER, SONQL, EVERYTHING]
 IDS = ["paper", "sonql", "everything"]
+# Unit recycling too (not in the torch comparison learner); a loose threshold so it fires.
+RECYCLING = dataclasses.replace(EVERYTHING, recycle_period=20, recycle_std=0.3)
 
 
 def random_transitions(n: int, seed: int = 1) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
@@ -125,17 +127,20 @@ def test_paper_presets_match_tables() -> None:
     assert NeuralQLearner(2, tf).actions[1] - NeuralQLearner(2, tf).actions[0] == pytest.approx(0.1)
 
 
-def test_sonql_sgd_preset_keeps_the_tables_networks_and_sgd() -> None:
+@pytest.mark.parametrize("preset", ["sonql-sgd", "sonql-recycle"])
+def test_sgd_presets_keep_the_tables_networks_and_sgd(preset: str) -> None:
     from odin_mj.behavior.presets import learner_config
 
-    tf = learner_config("sonql-sgd", "target_following")
-    oa = learner_config("sonql-sgd", "obstacle_avoidance")
+    tf = learner_config(preset, "target_following")
+    oa = learner_config(preset, "obstacle_avoidance")
     assert (tf.hidden, oa.hidden) == ((4, 2), (5, 3))  # Tables II and I
     for cfg in (tf, oa):
         assert (cfg.optimizer, cfg.alpha, cfg.gamma, cfg.epsilon) == ("sgd", 0.1, 0.9, 0.2)
         assert not cfg.input_scaling and cfg.hidden_activation == "logistic"
         assert (cfg.replay_size, cfg.updates_per_step, cfg.target_period) == (10000, 4, 100)
         assert cfg.action_gap == 0.5
+        recycling = preset == "sonql-recycle"
+        assert (cfg.recycle_period, cfg.lr_decay_updates) == ((100, 20000) if recycling else (0, 0))
 
 
 def test_config_dict_round_trip() -> None:
@@ -303,13 +308,15 @@ def test_same_seed_gives_identical_weights(cfg: NQLConfig) -> None:
     assert not np.array_equal(a.weights()[0], c.weights()[0])
 
 
-@pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
+@pytest.mark.parametrize("cfg", [*CONFIGS, RECYCLING], ids=[*IDS, "recycling"])
 def test_resume_from_checkpoint_equals_uninterrupted_run(cfg: NQLConfig, tmp_path: Path) -> None:
     data = random_transitions(300)
     straight = NeuralQLearner(2, cfg, 9)
     train(straight, data[:120])
     halfway = straight.checkpoint()
     train(straight, data[120:])
+    if cfg.recycle_period:
+        assert straight.n_recycled > 0  # the resumed stretch recycles units too
     first = NeuralQLearner(2, cfg, 9)
     train(first, data[:120])
     first.save(tmp_path / "half.nql", metadata={"episode": 3, "reward": 812.0})
@@ -403,6 +410,102 @@ def test_lr_decay_halves_the_step_after_its_horizon() -> None:
     np.testing.assert_allclose(steps[2], steps[0] / 4, rtol=1e-9, atol=1e-15)
     with pytest.raises(ValueError, match="lr_decay_updates"):
         NQLConfig(lr_decay_updates=-1)
+
+
+def _with_dormant_unit(cfg: NQLConfig, layer: int, unit: int) -> NeuralQLearner:
+    """A learner with a full-enough database whose hidden unit ``unit`` of ``layer`` is
+    saturated (a huge bias: its output is constant over every input)."""
+    learner = NeuralQLearner(2, cfg, seed=4)
+    for s, a, r, s2 in random_transitions(150):
+        learner._replay.push(learner._scaled(s), a, r, learner._scaled(s2), False)
+    learner._params[2 * layer][unit] = 0.0
+    learner._params[2 * layer + 1][unit] = 30.0
+    learner._form_online = None
+    return learner
+
+
+@pytest.mark.parametrize("unit", ["logistic", "tanh"])
+@pytest.mark.parametrize("layer", [0, 1])
+def test_recycling_renews_a_dormant_unit_and_keeps_the_function(unit: str, layer: int) -> None:
+    cfg = NQLConfig.paper(replay_size=200, recycle_period=10, hidden_activation=unit)
+    learner = _with_dormant_unit(cfg, layer, unit=1)
+    states = learner._replay.states[:150]
+    q_before, before = learner._q_all(states), learner.weights()
+    assert learner._recycle() == 1 and learner.n_recycled == 1
+    after = learner.weights()
+    # the function is kept (the constant unit's share moved into the next layer's bias) ...
+    np.testing.assert_allclose(learner._q_all(states), q_before, atol=1e-5)
+    # ... the unit has fresh incoming weights within the initial range and no outgoing ones
+    r = init_ranges(cfg)[layer]
+    assert np.all(np.abs(after[2 * layer][1]) <= r) and abs(after[2 * layer + 1][1]) <= r
+    assert after[2 * layer + 1][1] != before[2 * layer + 1][1]
+    assert np.all(after[2 * layer + 2][:, 1] == 0.0)
+    # every other unit is untouched
+    for i in (0, 2):
+        if i < cfg.hidden[layer]:
+            assert after[2 * layer][i].tobytes() == before[2 * layer][i].tobytes()
+    # and the renewed unit learns again: its incoming weights get gradient within two steps
+    for s, a, r_, s2 in random_transitions(2, seed=5):
+        learner.update(s, a, r_, s2)
+    assert not np.array_equal(learner.weights()[2 * layer][1], after[2 * layer][1])
+
+
+def test_recycling_leaves_active_units_and_runs_on_its_period() -> None:
+    cfg = NQLConfig.paper(replay_size=200, recycle_period=10)
+    learner = NeuralQLearner(2, cfg, seed=4)
+    train(learner, random_transitions(9))
+    assert learner._recycle() == 0  # fresh units all vary over the inputs
+    dormant = _with_dormant_unit(cfg, 1, unit=0)
+    calls = []
+    dormant._recycle = lambda: calls.append(dormant.n_updates) or 0  # type: ignore[method-assign]
+    for s, a, r, s2 in random_transitions(25, seed=6):
+        dormant.update(s, a, r, s2)
+    assert calls == [10, 20]  # every recycle_period updates (one minibatch per update here)
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.5])
+def test_q_scale_is_the_rewards_scaled_down(gap: float) -> None:
+    """A network learning Q / c from rewards r follows the same weights as one learning Q from
+    r / c; its Q values, TD errors and init_q are in Q's units (c times the other's)."""
+    c = 10.0
+    base = dict(replay_size=50, updates_per_step=2, target_period=7, action_gap=gap, init_q=3.0)
+    scaled = NeuralQLearner(2, NQLConfig.paper(q_scale=c, **base), seed=2)
+    plain = NeuralQLearner(2, NQLConfig.paper(**{**base, "init_q": 3.0 / c}), seed=2)
+    for s, a, r, s2 in random_transitions(120):
+        td_scaled = scaled.update(s, a, r, s2)
+        td_plain = plain.update(s, a, r / c, s2)
+        assert td_scaled == pytest.approx(c * td_plain, rel=1e-6, abs=1e-9)
+    for w_scaled, w_plain in zip(scaled.weights(), plain.weights(), strict=True):
+        np.testing.assert_allclose(w_scaled, w_plain, rtol=1e-7, atol=1e-9)
+    s = [0.7, -0.1]
+    np.testing.assert_allclose(scaled.q_values(s), c * plain.q_values(s), rtol=1e-6)
+    assert scaled.q(s, 0.3) == pytest.approx(c * plain.q(s, 0.3), rel=1e-9)
+    assert scaled.greedy(s) == plain.greedy(s)
+    with pytest.raises(ValueError, match="q_scale"):
+        NQLConfig.paper(q_scale=0.0)
+
+
+def test_weight_decay_adds_the_l2_gradient() -> None:
+    """One SGD step with weight decay wd = the plain step plus lr * wd * the parameters."""
+    wd = 0.01
+    plain = NeuralQLearner(2, PAPER, seed=6)
+    decayed = NeuralQLearner(2, NQLConfig.paper(weight_decay=wd), seed=6)
+    before = plain.weights()
+    plain.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+    decayed.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+    for w0, w_plain, w_decayed in zip(before, plain.weights(), decayed.weights(), strict=True):
+        np.testing.assert_allclose(w_decayed, w_plain - PAPER.alpha * wd * w0, atol=1e-12)
+    with pytest.raises(ValueError, match="weight_decay"):
+        NQLConfig.paper(weight_decay=-1.0)
+
+
+def test_recycling_config_is_checked() -> None:
+    with pytest.raises(ValueError, match="replay"):
+        NQLConfig.paper(recycle_period=100)
+    with pytest.raises(ValueError, match="recycle_std"):
+        NQLConfig.paper(replay_size=10, recycle_period=100, recycle_std=0.0)
+    with pytest.raises(ValueError, match="recycle_period"):
+        NQLConfig.paper(replay_size=10, recycle_period=-1)
 
 
 @pytest.mark.parametrize("bootstrap", ["max", "expected"])

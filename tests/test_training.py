@@ -192,6 +192,19 @@ def test_own_velocity_and_saturated_reset_switches(tmp_path):
     assert len(conv["config"]["nql"]["input_range"]) == 3
 
 
+def test_recycling_learners_report_their_recycled_units(tmp_path):
+    """A trial of a recycling learner (sonql-recycle: checks every 100 updates, 4 a period)
+    says how many units it renewed; the others' results keep their keys."""
+    from odin_mj.apps.train import _nql_config
+
+    cfg = TrainConfig(learner="sonql-recycle", iterations=30, episodes=1)
+    assert _nql_config(cfg).hidden == (4, 2) and _nql_config(cfg).recycle_period == 100
+    result = run_trial(cfg, 0, tmp_path / "recycle")
+    assert isinstance(result["recycled_units"], int) and result["recycled_units"] >= 0
+    plain = run_trial(TrainConfig(learner="sonql-sgd", iterations=5, episodes=1), 0, tmp_path / "p")
+    assert set(plain) == {"seed", "episode_rewards"}
+
+
 def test_figures_from_a_tiny_run(tmp_path):
     """`odin-mj figures` writes Figs. 9-11 (PNG + JSON) from a run; a 3-input net's Fig. 10
     has the two own-velocity slices."""

@@ -420,6 +420,8 @@ def run_trial(cfg: TrainConfig, trial: int, out: Path, progress=None) -> dict:  
                     progress.put(1)
         finally:
             env.task.close()
+    if behavior.config.recycle_period:  # how often the learners' units went dormant
+        return {"seed": seed, "episode_rewards": rewards, "recycled_units": behavior.recycled_units}
     return {"seed": seed, "episode_rewards": rewards}
 
 

@@ -194,6 +194,12 @@ class _PerDofBehavior(Behavior):
                 for d in self.dofs
             }
 
+    @property
+    def recycled_units(self) -> int:
+        """Hidden units its networks have recycled so far (``NQLConfig.recycle_period``)."""
+        nets = [*self.learners.values(), *([self.network] if self.network is not None else [])]
+        return sum(net.n_recycled for net in nets)
+
     def _actions(self, states: np.ndarray, explore: bool) -> np.ndarray:
         """Each learning DOF's action (3,) for per-DOF states (3, k); held DOFs 0."""
         if self.network is not None:

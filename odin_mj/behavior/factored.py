@@ -132,6 +132,14 @@ class FactoredQLearner(NeuralQLearner):
             self, self._scaled_full(states), a, float(reward), self._scaled_full(next_states)
         )
 
+    def _recycle_inputs(self) -> np.ndarray:
+        """The network's rows (every DOF selector, that DOF's applied action) of the newest
+        database samples (``NQLConfig.recycle_period``)."""
+        rp = self._replay
+        n = min(rp.count, self.config.recycle_samples)
+        idx = (rp.head - 1 - np.arange(n)) % rp.count if rp.count else np.arange(0)
+        return np.column_stack([self._rows(rp.states[idx]), rp.actions[idx].reshape(-1)])
+
     def _learn(
         self, x: np.ndarray, rewards: np.ndarray | float, next_states: np.ndarray
     ) -> np.ndarray:
@@ -144,12 +152,13 @@ class FactoredQLearner(NeuralQLearner):
         rows = self._rows(full)
         inputs = np.column_stack([rows, applied.reshape(-1)])
         acts = self._net.forward(self._params, inputs)
-        q_sa = acts[-1][:, 0].reshape(n, N_DOFS).sum(axis=1)
+        q_sa = acts[-1][:, 0].reshape(n, N_DOFS).sum(axis=1) * cfg.q_scale
         if cfg.action_gap:
             if self._target is None:
                 v_now, q_ref = self._q_all(rows).max(axis=1), q_sa
             else:
                 v_now = self._q_all(rows, target=True).max(axis=1)
                 q_ref = self._net.output(self._target, inputs).reshape(n, N_DOFS).sum(axis=1)
+                q_ref *= cfg.q_scale
             targets = targets - cfg.action_gap * (v_now.reshape(n, N_DOFS).sum(axis=1) - q_ref)
         return self._descend(acts, targets - q_sa, rows_per_sample=N_DOFS)

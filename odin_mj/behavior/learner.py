@@ -110,6 +110,17 @@ class NQLConfig:
     this Q everywhere. 0 as in the paper; 1 / (1 - gamma) = 10, the largest return, is
     optimistic initialisation: actions not yet tried keep looking best until tried."""
 
+    q_scale: float = 1.0
+    """The unit of the network's output: it learns Q / q_scale (1: Q itself, the paper).
+
+    Q-learning is equivariant to the scale of the rewards (the greedy policy of r / c is that
+    of r), so this changes only the steps: with rewards in [-1, 1] and gamma 0.9 the paper's
+    network must output up to +-10 from two sigmoid units in (0, 1), so its output weights grow
+    to ~10 and every backpropagated step into the hidden layers with them, which drives Table
+    II's small layers into saturation (``recycle_period``). With ``q_scale = 1 / (1 - gamma)``
+    the output spans [-1, 1], the range its initial weights give. Everything outside the
+    network (``q_values``, TD errors, ``init_q``, ``td_clip``) stays in Q's own units."""
+
     input_scaling: bool = False
     """Divide each state input by its ``input_range`` so all inputs lie in [-1, 1]. Off in the
     paper (raw metres and m/s: the velocity input is then 10 times smaller than the error)."""
@@ -184,6 +195,35 @@ class NQLConfig:
     so late learning settles instead of moving a converged policy about (half the step size
     after this many updates). 0: constant step size, as in the paper."""
 
+    weight_decay: float = 0.0
+    """L2 penalty rate on every weight and bias: each step adds ``weight_decay`` times the
+    parameters to the gradient (0: off, as in the paper). It pulls the sigmoid units'
+    pre-activations back toward the linear zone that large steps push them out of
+    (``recycle_period`` renews the units that are lost already)."""
+
+    recycle_period: int = 0
+    """Recycle dormant hidden units every this many updates (0: off, as in the paper).
+
+    A sigmoid unit driven into saturation by large steps outputs a constant and passes no
+    gradient: it is lost to learning for good. When Table II's 2-unit second layer goes so, Q
+    is constant over the actions and the greedy policy never changes again: the two trials of
+    the 4-2 network that never learnt in renders/learning/fig11-table2/ (trials 7 and 12) ended
+    with both second-layer units' outputs constant to < 1 % of their range over the newest
+    1000 samples. This is the dormant-neuron recycling of Sokar et al. 2023 ("The Dormant
+    Neuron Phenomenon in Deep Reinforcement Learning", ReDo), for sigmoid units: every
+    ``recycle_period`` updates, a hidden unit whose output's standard deviation over the
+    ``recycle_samples`` newest database samples is below ``recycle_std`` of its largest (1/2
+    for the logistic, 1 for tanh) gets fresh incoming weights (the initial distribution, from
+    the learner's generator) and zero outgoing weights, its mean output moved into the next
+    layer's bias, so the network's function is kept to within that deviation. Needs a replay
+    database."""
+
+    recycle_std: float = 0.01
+    """Relative output deviation below which ``recycle_period`` recycles a hidden unit."""
+
+    recycle_samples: int = 1000
+    """Newest database samples over which ``recycle_period`` measures the units' slopes."""
+
     network_per: str = "dof"
     """What one network learns. "dof" (the paper, section V: "each degree of freedom was
     implemented independently"): every DOF of a behavior has its own learner with its own
@@ -225,6 +265,16 @@ class NQLConfig:
             raise ValueError(f"bootstrap must be 'max' or 'expected', got {self.bootstrap!r}")
         if self.lr_decay_updates < 0:
             raise ValueError(f"lr_decay_updates must be >= 0, got {self.lr_decay_updates}")
+        if not (np.isfinite(self.weight_decay) and self.weight_decay >= 0):
+            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+        if not (np.isfinite(self.q_scale) and self.q_scale > 0):
+            raise ValueError(f"q_scale must be positive, got {self.q_scale}")
+        if self.recycle_period < 0 or self.recycle_samples < 1:
+            raise ValueError("need recycle_period >= 0 and recycle_samples >= 1")
+        if not 0.0 < self.recycle_std < 1.0:
+            raise ValueError(f"recycle_std must lie in (0, 1), got {self.recycle_std}")
+        if self.recycle_period and not self.replay_size:
+            raise ValueError("recycle_period needs a replay database (replay_size > 0)")
         if self.replay_priority < 0:
             raise ValueError(f"replay_priority must be >= 0, got {self.replay_priority}")
         if self.network_per not in ("dof", "behavior"):
@@ -371,13 +421,15 @@ class NeuralQLearner:
         ):
             w[...] = self.rng.uniform(-r, r, size=w.shape)
             b[...] = self.rng.uniform(-r, r, size=b.shape)
-        self._params[-1] += config.init_q
+        self._params[-1] += config.init_q / config.q_scale
         self._grad_flat = np.zeros_like(self._flat)
         self._grads = self._net.views(self._grad_flat)
         self._opt: SGD | Adam = (
             Adam(self._net.n_params, config.adam_betas) if config.optimizer == "adam" else SGD()
         )
         self.n_updates = 0
+        #: Hidden units recycled so far (``NQLConfig.recycle_period``).
+        self.n_recycled = 0
         has_target = bool(config.target_period or config.target_tau)
         self._target_flat = self._flat.copy() if has_target else None
         self._target = self._net.views(self._target_flat) if has_target else None
@@ -394,7 +446,7 @@ class NeuralQLearner:
     def q(self, state: Any, action: float) -> float:
         """Q(state, action) for one continuous action in [-1, 1] (float64, the gradient path)."""
         x = np.append(self._scaled(state), np.clip(action, -1.0, 1.0))[None, :]
-        return float(self._net.forward(self._params, x)[-1][0, 0])
+        return float(self._net.forward(self._params, x)[-1][0, 0]) * self.config.q_scale
 
     def greedy(self, state: Any) -> float:
         """The action of the finite set that maximises Q(state, a) (Fig. 4 (b))."""
@@ -425,7 +477,10 @@ class NeuralQLearner:
             if self._form_online is None:
                 self._form_online = self._net.action_set_form(self._params)
             form = self._form_online
-        return self._net.q_action_set(form, states, self._action_col)
+        q = self._net.q_action_set(form, states, self._action_col)
+        if self.config.q_scale != 1.0:
+            q *= self.config.q_scale
+        return q
 
     # -- learning --------------------------------------------------------------------------
     def update(self, state: Any, action: float, reward: float, next_state: Any) -> float:
@@ -447,14 +502,14 @@ class NeuralQLearner:
         targets = rewards + cfg.gamma * self._next_values(next_states)
 
         acts = self._net.forward(self._params, x)
-        q_sa = acts[-1][:, 0]
+        q_sa = acts[-1][:, 0] * cfg.q_scale
         if cfg.action_gap:
             states_now = x[:, :-1]
             if self._target is None:
                 v_now, q_ref = self._q_all(states_now).max(axis=1), q_sa
             else:  # the gap is measured on the target network, as the bootstrap is
                 v_now = self._q_all(states_now, target=True).max(axis=1)
-                q_ref = self._net.output(self._target, x)
+                q_ref = self._net.output(self._target, x) * cfg.q_scale
             targets = targets - cfg.action_gap * (v_now - q_ref)
         return self._descend(acts, targets - q_sa)
 
@@ -476,20 +531,71 @@ class NeuralQLearner:
     def _descend(self, acts: list[np.ndarray], td: np.ndarray, rows_per_sample: int = 1):  # noqa: ANN202
         """One optimiser step on L = mean over samples of 0.5 TD^2 (a Huber loss with
         ``td_clip``) from ``forward``'s activations, each sample's dL/dQ carried by its
-        ``rows_per_sample`` consecutive network rows; then the target network. Returns td."""
+        ``rows_per_sample`` consecutive network rows; then the target network. ``td`` is in
+        Q's units, the loss in the network's (``q_scale``). Returns td."""
         cfg = self.config
         td_grad = td if cfg.td_clip is None else np.clip(td, -cfg.td_clip, cfg.td_clip)
-        dloss = np.repeat(td_grad * (-1.0 / len(td)), rows_per_sample)[:, None]
+        scale = -1.0 / (len(td) * cfg.q_scale)
+        dloss = np.repeat(td_grad * scale, rows_per_sample)[:, None]
         self._net.backprop(self._params, acts, dloss, self._grads)
         self._step()
         self.n_updates += 1
         self._update_target()
+        if cfg.recycle_period and self.n_updates % cfg.recycle_period == 0:
+            self._recycle()
         return td
+
+    def _recycle_inputs(self) -> np.ndarray:
+        """Network input rows of the ``recycle_samples`` newest database samples (scaled
+        state, applied action)."""
+        rp = self._replay
+        n = min(rp.count, self.config.recycle_samples)
+        idx = (rp.head - 1 - np.arange(n)) % rp.count if rp.count else np.arange(0)
+        return np.column_stack([rp.states[idx], rp.actions[idx]])
+
+    def _recycle(self) -> int:
+        """Recycle the dormant hidden units (``NQLConfig.recycle_period``); returns how many."""
+        cfg = self.config
+        x = self._recycle_inputs()
+        if len(x) == 0:
+            return 0
+        acts = self._net.forward(self._params, x)
+        logistic = self._net.logistic
+        ranges = init_ranges(cfg)
+        recycled = 0
+        fresh_flat = np.zeros_like(self._flat)  # marks the recycled parameters
+        fresh = self._net.views(fresh_flat)
+        for layer in range(len(cfg.hidden)):
+            h = acts[layer + 1]
+            deviation = h.std(axis=0) / (0.5 if logistic else 1.0)
+            dead = np.flatnonzero(deviation < cfg.recycle_std)
+            if not len(dead):
+                continue
+            w_in, b_in = self._params[2 * layer], self._params[2 * layer + 1]
+            w_out, b_out = self._params[2 * layer + 2], self._params[2 * layer + 3]
+            b_out += w_out[:, dead] @ h[:, dead].mean(axis=0)
+            w_out[:, dead] = 0.0
+            r = ranges[layer]
+            w_in[dead] = self.rng.uniform(-r, r, size=w_in[dead].shape)
+            b_in[dead] = self.rng.uniform(-r, r, size=len(dead))
+            fresh[2 * layer][dead] = fresh[2 * layer + 1][dead] = 1.0
+            fresh[2 * layer + 2][:, dead] = 1.0
+            recycled += len(dead)
+        if recycled:
+            self._form_online = None
+            self.n_recycled += recycled
+            if isinstance(self._opt, Adam):  # the recycled units start with fresh moments
+                mask = fresh_flat > 0
+                self._opt.m[mask] = 0.0
+                self._opt.v[mask] = 0.0
+        return recycled
 
     def _step(self) -> None:
         lr = self.config.step_size
         if self.config.lr_decay_updates:
             lr /= 1.0 + self.n_updates / self.config.lr_decay_updates
+        if self.config.weight_decay:
+            self._grad_flat += self.config.weight_decay * self._flat
         self._opt.step(self._flat, self._grad_flat, lr)
         self._form_online = None
 
@@ -523,6 +629,7 @@ class NeuralQLearner:
             "seed": self.seed,
             "rng_state": self.rng.bit_generator.state,
             "n_updates": self.n_updates,
+            "n_recycled": self.n_recycled,
             "network": self.weights(),
         }
         if self._target_flat is not None:
@@ -561,6 +668,7 @@ class NeuralQLearner:
                 copy_into(dest, src)  # in place: the flat vector's views stay shared
             learner.rng.bit_generator.state = data["rng_state"]
             learner.n_updates = int(data["n_updates"])
+            learner.n_recycled = int(data.get("n_recycled", 0))
             if learner._target_flat is not None:
                 copy_into(learner._target_flat, data["target"])
             if isinstance(learner._opt, Adam):

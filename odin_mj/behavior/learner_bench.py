@@ -51,6 +51,10 @@ class TorchQLearner:
         self._torch = torch
         reference = NeuralQLearner(n_state, config, seed)
         cfg = self.config = reference.config
+        if cfg.recycle_period or cfg.q_scale != 1.0 or cfg.weight_decay:
+            raise ValueError(
+                "the torch comparison learner has no recycle_period, q_scale or weight_decay"
+            )
         self.dtype = getattr(torch, dtype)
         layers: list[torch.nn.Module] = []
         fan_in = n_state + 1

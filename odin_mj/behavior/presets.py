@@ -20,6 +20,13 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   measured on the tuning seed (docs/results.md, "Table II's network"). Adam, input scaling,
   tanh units, prioritised or nearest-sample replay, TD clipping and a gap of 0.9 or 0.95 each
   did worse on the 4-2 network there.
+- ``sonql-recycle``: ``sonql-sgd`` with its dormant hidden units recycled every 100 updates
+  (``NQLConfig.recycle_period``: the trials of the 4-2 network that never learnt had both
+  second-layer units saturated) and the step size halved after 20000 updates (5 episodes).
+  The best recipe for Table II's network measured in the second round on the tuning seed
+  (9 of 10 trials >= 900 from episode 5 against 7 of 8 for ``sonql-sgd`` over 6 episodes;
+  renders/learning/table2-tuning/README.md, round 3); on seed 0 it does better than
+  ``sonql-sgd`` but not yet issue 14's goal (docs/results.md).
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
 target error re-places the vehicle, are training settings (``TrainConfig``), not presets.
@@ -40,6 +47,8 @@ GAP_OVERRIDES = {"action_gap": 0.95, "updates_per_step": 2}
 
 #: What "sonql-sgd" adds to "paper" (NQLConfig fields).
 SGD_REPLAY = {"replay_size": 10000, "updates_per_step": 4, "target_period": 100, "action_gap": 0.5}
+#: What "sonql-recycle" adds to "sonql-sgd".
+RECYCLE = {"recycle_period": 100, "lr_decay_updates": 20000}
 
 #: name -> f(table_preset, **overrides) -> NQLConfig.
 LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
@@ -49,6 +58,7 @@ LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     "sonql-wide": lambda table, **o: NQLConfig.sonql(table, **{"hidden": WIDE_HIDDEN, **o}),
     "sonql": lambda table, **o: NQLConfig.sonql(table, **o),
     "sonql-sgd": lambda table, **o: NQLConfig.paper(table, **{**SGD_REPLAY, **o}),
+    "sonql-recycle": lambda table, **o: NQLConfig.paper(table, **{**SGD_REPLAY, **RECYCLE, **o}),
     "paper": lambda table, **o: NQLConfig.paper(table, **o),
 }
 DEFAULT_LEARNER = "sonql-gap"
