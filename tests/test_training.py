@@ -235,3 +235,36 @@ def test_obstacle_avoidance_figures_include_the_learnt_map(tmp_path):
     assert set(oa["actions"]) == {"x", "y", "z"} and len(oa["x_o"]) == 81
     assert all(abs(a) <= 1.0 for actions in oa["actions"].values() for a in actions)
     assert (out / "convergence_obstacle-avoidance_all.json").exists()
+
+
+def test_swap_learner_takes_one_dof_from_another_checkpoint(tmp_path):
+    """training/swap_learner.py: the shipped weights with x from a trial; the other learners
+    and the obstacle-avoidance file unchanged; clear errors on a file that does not fit."""
+    from swap_learner import main as swap_main  # training/swap_learner.py
+
+    from odin_mj.apps.train import _nql_config
+    from odin_mj.behavior.agent import WEIGHTS_DIR
+    from odin_mj.behavior.behaviors import TargetFollowingBehavior
+    from odin_mj.behavior.checkpoint import read_checkpoint
+
+    donor = TargetFollowingBehavior(_nql_config(TrainConfig()), seed=5, dofs=(0,))
+    donor.save(tmp_path / "donor.ckpt")
+    out = tmp_path / "w"
+    source = ["--source", str(tmp_path / "donor.ckpt")]
+    assert swap_main([*source, "--dof", "x", "--out", str(out)]) == 0
+    swapped = read_checkpoint(out / "target_following.ckpt")["learners"]
+    shipped = read_checkpoint(WEIGHTS_DIR / "target_following.ckpt")["learners"]
+    given = read_checkpoint(tmp_path / "donor.ckpt")["learners"]["x"]
+    for a, b in zip(swapped["x"]["network"], given["network"], strict=True):
+        assert np.array_equal(a, b)
+    assert "replay" not in swapped["x"]
+    for dof in ("y", "z"):
+        for a, b in zip(swapped[dof]["network"], shipped[dof]["network"], strict=True):
+            assert np.array_equal(a, b)
+    oa = "obstacle_avoidance.ckpt"
+    assert (out / oa).read_bytes() == (WEIGHTS_DIR / oa).read_bytes()
+    bad = [[*source, "--dof", "y"]]  # the donor has no y
+    bad.append(["--source", str(WEIGHTS_DIR / oa), "--dof", "x"])  # not target following
+    bad.append(["--source", str(tmp_path / "none.ckpt"), "--dof", "x"])
+    for args in bad:
+        assert swap_main([*args, "--out", str(tmp_path / "bad")]) == 2

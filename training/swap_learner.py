@@ -1,0 +1,78 @@
+"""A weights folder with one DOF's target-following learner taken from another checkpoint.
+
+Isolates one learner in a mission evaluation: e.g. the x learner of a ``train mission`` trial
+(or of a ``train target-following --dof x`` trial) with every other learner from the shipped
+weights (docs/results.md, "Every behavior at once"):
+
+    python training/swap_learner.py --dof x --out runs/w-mission-x \\
+        --source runs/train-mission/trials/trial_00/target_following.ckpt
+    odin-mj benchmark --paths random:10 --path-seed 1 --coordinators hybrid \\
+        --weights runs/w-mission-x
+
+The source's learner must have the base's config (the same network and inputs); its replay
+database is left out, as in the shipped files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from odin_mj.behavior.agent import WEIGHTS_DIR
+from odin_mj.behavior.behaviors import DOF_NAMES, TargetFollowingBehavior
+from odin_mj.behavior.checkpoint import read_checkpoint, write_checkpoint
+from odin_mj.behavior.learner import NQLConfig, WeightsError
+
+TF_FILE = TargetFollowingBehavior.weights_file
+
+
+def swap(base: Path, source: Path, dof: str, out: Path) -> None:
+    """Write ``out``: ``base``'s weights with target following's ``dof`` learner from
+    ``source``; ``WeightsError`` if a file is missing or corrupt or the learners do not fit."""
+    payload = read_checkpoint(base / TF_FILE)
+    donor = read_checkpoint(source)
+    for name, data in ((str(base / TF_FILE), payload), (str(source), donor)):
+        if data.get("behavior") != TargetFollowingBehavior.stored_name:
+            raise WeightsError(f"{name}: not a target-following checkpoint")
+    if dof not in donor.get("learners", {}):
+        raise WeightsError(f"{source}: has no {dof} learner (one network per behavior?)")
+    if dof not in payload.get("learners", {}):
+        raise WeightsError(f"{base / TF_FILE}: has no {dof} learner")
+    try:
+        wanted = NQLConfig.from_dict(dict(payload["learners"][dof]["config"]))
+        given = NQLConfig.from_dict(dict(donor["learners"][dof]["config"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise WeightsError(f"invalid learner config ({exc})") from exc
+    if wanted != given:
+        raise WeightsError(f"{source}: its {dof} learner's config differs from {base}'s")
+    learner = dict(donor["learners"][dof])
+    learner.pop("replay", None)
+    payload["learners"][dof] = learner
+    payload["metadata"] = {**payload.get("metadata", {}), f"{dof}_from": str(source)}
+    out.mkdir(parents=True, exist_ok=True)
+    for other in base.glob("*.ckpt"):
+        if other.name != TF_FILE:
+            shutil.copyfile(other, out / other.name)
+    write_checkpoint(out / TF_FILE, payload)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--source", type=Path, required=True, help="target_following.ckpt")
+    parser.add_argument("--dof", choices=DOF_NAMES, required=True)
+    parser.add_argument("--base", type=Path, default=Path(WEIGHTS_DIR), help="weights folder")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    try:
+        swap(args.base, args.source, args.dof, args.out)
+    except WeightsError as exc:
+        print(f"swap_learner: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
