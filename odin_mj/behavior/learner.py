@@ -119,7 +119,11 @@ class NQLConfig:
     to ~10 and every backpropagated step into the hidden layers with them, which drives Table
     II's small layers into saturation (``recycle_period``). With ``q_scale = 1 / (1 - gamma)``
     the output spans [-1, 1], the range its initial weights give. Everything outside the
-    network (``q_values``, TD errors, ``init_q``, ``td_clip``) stays in Q's own units."""
+    network (``q_values``, TD errors, ``init_q``, ``td_clip``) stays in Q's own units. SGD's
+    output-layer step in Q's units is unchanged by it, the hidden layers' is divided by
+    q_scale^2 (so raise ``alpha`` with it). Measured on the 4-2 network
+    (renders/learning/table2-tuning/README.md, round 3): no better than 1, with alpha 0.1, 0.32
+    or 1."""
 
     input_scaling: bool = False
     """Divide each state input by its ``input_range`` so all inputs lie in [-1, 1]. Off in the
@@ -222,7 +226,7 @@ class NQLConfig:
     """Relative output deviation below which ``recycle_period`` recycles a hidden unit."""
 
     recycle_samples: int = 1000
-    """Newest database samples over which ``recycle_period`` measures the units' slopes."""
+    """Newest database samples over which ``recycle_period`` measures the units' outputs."""
 
     network_per: str = "dof"
     """What one network learns. "dof" (the paper, section V: "each degree of freedom was
