@@ -25,8 +25,9 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   second-layer units saturated) and the step size halved after 20000 updates (5 episodes).
   The best recipe for Table II's network measured in the second round on the tuning seed
   (9 of 10 trials >= 900 from episode 5 against 7 of 8 for ``sonql-sgd`` over 6 episodes;
-  renders/learning/table2-tuning/README.md, round 3); on seed 0 it does better than
-  ``sonql-sgd`` but not yet issue 14's goal (docs/results.md).
+  renders/learning/table2-tuning/README.md, round 3). On seed 0 it does better than
+  ``sonql-sgd`` (10/13 from episode 5, mean 948, against 8/13 and 794); on seeds 1 and 2,
+  10/13 and 9/13: not yet issue 14's goal (docs/results.md).
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
 target error re-places the vehicle, are training settings (``TrainConfig``), not presets.
