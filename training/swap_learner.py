@@ -22,40 +22,25 @@ from pathlib import Path
 
 from odin_mj.behavior.agent import WEIGHTS_DIR
 from odin_mj.behavior.behaviors import DOF_NAMES, TargetFollowingBehavior
-from odin_mj.behavior.checkpoint import read_checkpoint, write_checkpoint
-from odin_mj.behavior.learner import NQLConfig, WeightsError
-
-TF_FILE = TargetFollowingBehavior.weights_file
+from odin_mj.behavior.learner import WeightsError
 
 
 def swap(base: Path, source: Path, dof: str, out: Path) -> None:
     """Write ``out``: ``base``'s weights with target following's ``dof`` learner from
     ``source``; ``WeightsError`` if a file is missing or corrupt or the learners do not fit."""
-    payload = read_checkpoint(base / TF_FILE)
-    donor = read_checkpoint(source)
-    for name, data in ((str(base / TF_FILE), payload), (str(source), donor)):
-        if data.get("behavior") != TargetFollowingBehavior.stored_name:
-            raise WeightsError(f"{name}: not a target-following checkpoint")
-    if dof not in donor.get("learners", {}):
-        raise WeightsError(f"{source}: has no {dof} learner (one network per behavior?)")
-    if dof not in payload.get("learners", {}):
-        raise WeightsError(f"{base / TF_FILE}: has no {dof} learner")
-    try:
-        wanted = NQLConfig.from_dict(dict(payload["learners"][dof]["config"]))
-        given = NQLConfig.from_dict(dict(donor["learners"][dof]["config"]))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise WeightsError(f"invalid learner config ({exc})") from exc
-    if wanted != given:
-        raise WeightsError(f"{source}: its {dof} learner's config differs from {base}'s")
-    learner = dict(donor["learners"][dof])
-    learner.pop("replay", None)
-    payload["learners"][dof] = learner
-    payload["metadata"] = {**payload.get("metadata", {}), f"{dof}_from": str(source)}
+    cls, d = TargetFollowingBehavior, DOF_NAMES.index(dof)
+    behavior, meta = cls.load(base / cls.weights_file)
+    donor, _ = cls.load(source)  # WeightsError names a file of another behavior
+    if d not in donor.learners or d not in behavior.learners:
+        raise WeightsError(f"{source} or {base}: no {dof} learner (one network per behavior?)")
+    if donor.config != behavior.config:
+        raise WeightsError(f"{source}: its learner config differs from {base}'s")
+    behavior.learners[d] = donor.learners[d]
     out.mkdir(parents=True, exist_ok=True)
     for other in base.glob("*.ckpt"):
-        if other.name != TF_FILE:
+        if other.name != cls.weights_file:
             shutil.copyfile(other, out / other.name)
-    write_checkpoint(out / TF_FILE, payload)
+    behavior.save(out / cls.weights_file, {**meta, f"{dof}_from": str(source)}, False)
 
 
 def main(argv: list[str] | None = None) -> int:

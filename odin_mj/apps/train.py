@@ -420,9 +420,10 @@ def run_trial(cfg: TrainConfig, trial: int, out: Path, progress=None) -> dict:  
                     progress.put(1)
         finally:
             env.task.close()
+    result = {"seed": seed, "episode_rewards": rewards}
     if behavior.config.recycle_period:  # how often the learners' units went dormant
-        return {"seed": seed, "episode_rewards": rewards, "recycled_units": behavior.recycled_units}
-    return {"seed": seed, "episode_rewards": rewards}
+        result["recycled_units"] = behavior.recycled_units
+    return result
 
 
 def _run_pool(

@@ -132,13 +132,9 @@ class FactoredQLearner(NeuralQLearner):
             self, self._scaled_full(states), a, float(reward), self._scaled_full(next_states)
         )
 
-    def _recycle_inputs(self) -> np.ndarray:
-        """The network's rows (every DOF selector, that DOF's applied action) of the newest
-        database samples (``NQLConfig.recycle_period``)."""
-        rp = self._replay
-        n = min(rp.count, self.config.recycle_samples)
-        idx = (rp.head - 1 - np.arange(n)) % rp.count if rp.count else np.arange(0)
-        return np.column_stack([self._rows(rp.states[idx]), rp.actions[idx].reshape(-1)])
+    def _network_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """One row per sample and DOF: the full state, that DOF's selector and its action."""
+        return np.column_stack([self._rows(states), actions.reshape(-1)])
 
     def _learn(
         self, x: np.ndarray, rewards: np.ndarray | float, next_states: np.ndarray

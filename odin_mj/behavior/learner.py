@@ -550,12 +550,14 @@ class NeuralQLearner:
         return td
 
     def _recycle_inputs(self) -> np.ndarray:
-        """Network input rows of the ``recycle_samples`` newest database samples (scaled
-        state, applied action)."""
+        """Network input rows of the ``recycle_samples`` newest database samples."""
         rp = self._replay
-        n = min(rp.count, self.config.recycle_samples)
-        idx = (rp.head - 1 - np.arange(n)) % rp.count if rp.count else np.arange(0)
-        return np.column_stack([rp.states[idx], rp.actions[idx]])
+        idx = rp.newest(self.config.recycle_samples)
+        return self._network_rows(rp.states[idx], rp.actions[idx])
+
+    def _network_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Database samples (scaled states, applied actions) -> the network's input rows."""
+        return np.column_stack([states, actions])
 
     def _recycle(self) -> int:
         """Recycle the dormant hidden units (``NQLConfig.recycle_period``); returns how many."""

@@ -61,6 +61,12 @@ class ReplayBuffer:
         self.priorities[i] = max(float(self.priorities[: self.count].max()), 1.0)
         return i
 
+    def newest(self, n: int) -> np.ndarray:
+        """Indices of the ``min(n, count)`` most recently written slots, newest first (under
+        "nearest" replacement of a full database: the slots the ring would have written)."""
+        k = np.arange(min(int(n), self.count))
+        return (self.head - 1 - k) % len(self.rewards)
+
     def sample(self, rng: np.random.Generator, n: int, prioritised: bool) -> np.ndarray:
         """Indices of ``n`` samples drawn with replacement: uniformly, or in proportion to the
         stored priorities when ``prioritised``."""
