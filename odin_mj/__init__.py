@@ -7,6 +7,12 @@ import sys as _sys
 # This must happen before mujoco is imported anywhere.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 _os.environ.setdefault("PYOPENGL_PLATFORM", _os.environ["MUJOCO_GL"])
+# Mesa's CPU rasteriser (llvmpipe, what EGL gives without a GPU) draws in the calling thread
+# instead of handing tiles to a thread per core. Measured here: the 160x120 onboard frame every
+# behavior period costs 1.46 ms instead of 2.22 ms, and training runs one process per core, so
+# the threads only contend; a 640x360 video frame costs 9.4 ms instead of 8.0 ms. The pixels
+# are the same (tests/test_render.py). GPU drivers ignore it; set LP_NUM_THREADS to override.
+_os.environ.setdefault("LP_NUM_THREADS", "0")
 
 __version__ = "0.1.0"
 

@@ -185,6 +185,16 @@ CASES = [
     ("train-mission-one-dof", "train", _args("train", "mission", "--dof", "x")),
     ("train-a-designed-behavior", "train", _args("train", "reacquire-target")),
     ("train-mission-bad-path", "train", _args("train", "mission", "--mission-path", "nowhere")),
+    (
+        "train-mission-random-reporting-seed",
+        "train",
+        _args("train", "mission", "--mission-path", "random:2026"),
+    ),
+    (
+        "train-mission-random-no-seed",
+        "train",
+        _args("train", "mission", "--mission-path", "random:x"),
+    ),
     ("mission-fail-thruster-0", "mission", _args(*M, "--fail-thruster", "0")),
     ("mission-fail-thruster-9", "mission", _args(*M, "--fail-thruster", "9")),
     ("mission-fail-thruster-text", "mission", _args(*M, "--fail-thruster", "one")),

@@ -450,6 +450,36 @@ def test_recycling_renews_a_dormant_unit_and_keeps_the_function(unit: str, layer
     assert not np.array_equal(learner.weights()[2 * layer][1], after[2 * layer][1])
 
 
+def test_recycle_slope_renews_a_unit_on_its_plateau_that_recycle_std_keeps() -> None:
+    """A unit far out on its plateau still varies a little (above recycle_std) but passes
+    almost no gradient; recycle_slope catches it, 0 (the default) does not, and Q moves by no
+    more than the unit's own variation times its outgoing weight."""
+    base = NQLConfig.paper(replay_size=200, recycle_period=10)
+    learners = {}
+    for slope in (0.0, 0.03):
+        learner = _with_dormant_unit(dataclasses.replace(base, recycle_slope=slope), 0, unit=1)
+        learner._params[0][1] = [1.0, 0.0, 0.0]  # the error input alone, far below zero
+        learner._params[1][1] = -6.2
+        learner._form_online = None
+        learners[slope] = learner
+    x = learners[0.0]._recycle_inputs()
+    h = learners[0.0]._net.forward(learners[0.0]._params, x)[1][:, 1]
+    assert h.std() / 0.5 > base.recycle_std  # the premise: recycle_std alone keeps it ...
+    assert (h * (1 - h)).mean() / 0.25 < 0.03  # ... though its slope is below 3 %
+    assert learners[0.0]._recycle() == 0
+    keep = learners[0.03]
+    states = keep._replay.states[:150]
+    q_before, w_out = keep._q_all(states), keep.weights()[2][:, 1].copy()
+    assert keep._recycle() == 1 and keep.n_recycled == 1
+    bound = np.abs(w_out).sum() * np.abs(h - h.mean()).max() * np.abs(keep.weights()[4]).sum()
+    assert np.abs(keep._q_all(states) - q_before).max() <= bound + 1e-9
+    assert np.all(keep.weights()[2][:, 1] == 0.0)
+    with pytest.raises(ValueError, match="recycle_slope"):
+        NQLConfig.paper(replay_size=10, recycle_period=100, recycle_slope=1.0)
+    with pytest.raises(ValueError, match="recycle_slope"):
+        NQLConfig.paper(replay_size=10, recycle_period=100, recycle_slope=-0.1)
+
+
 def test_recycling_leaves_active_units_and_runs_on_its_period() -> None:
     cfg = NQLConfig.paper(replay_size=200, recycle_period=10)
     learner = NeuralQLearner(2, cfg, seed=4)
@@ -497,6 +527,32 @@ def test_weight_decay_adds_the_l2_gradient() -> None:
         np.testing.assert_allclose(w_decayed, w_plain - PAPER.alpha * wd * w0, atol=1e-12)
     with pytest.raises(ValueError, match="weight_decay"):
         NQLConfig.paper(weight_decay=-1.0)
+
+
+def test_output_bias_rate_scales_only_the_output_bias_step() -> None:
+    """One SGD step with output_bias_rate k: every parameter moves as in the plain step but
+    the output bias, which moves k times as far; 1 is the plain step itself."""
+    k = 10.0
+    plain = NeuralQLearner(2, PAPER, seed=6)
+    fast = NeuralQLearner(2, NQLConfig.paper(output_bias_rate=k), seed=6)
+    before = plain.weights()
+    plain.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+    fast.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+    *w_plain, b_plain = plain.weights()
+    *w_fast, b_fast = fast.weights()
+    for a, b in zip(w_plain, w_fast, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert np.all(b_plain != before[-1])
+    np.testing.assert_allclose(b_fast - before[-1], k * (b_plain - before[-1]), rtol=1e-12)
+    same = NeuralQLearner(2, NQLConfig.paper(output_bias_rate=1.0), seed=6)
+    same.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+    for a, b in zip(plain.weights(), same.weights(), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="output_bias_rate"):
+            NQLConfig.paper(output_bias_rate=bad)
+    with pytest.raises(ValueError, match="output_bias_rate"):
+        NQLConfig.paper(optimizer="adam", learning_rate=1e-3, output_bias_rate=2.0)
 
 
 def test_recycling_config_is_checked() -> None:

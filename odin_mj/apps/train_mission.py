@@ -8,10 +8,13 @@ off-policy from that applied command (section III), whoever had control. The cam
 sonars are in the loop as in the mission. Choices where the paper is silent:
 
 - The task is the mission's (``FollowTask`` on ``TrainConfig.mission_path``, default the
-  ``default`` path) with target following's training rules: a target lost (or, with
-  ``saturated_reset``, seen only at the 3 m end of Table II's range) for 10 periods re-places
-  ODIN behind it, a fresh start holds still for one period; each episode starts at a random
-  time along the path. Re-placements end the transition, as in every training.
+  ``default`` path; ``random:SEED`` draws a new path of the benchmark's generator,
+  odin_mj.tasks.pathgen, for every episode: trial k's episode e gets path k * 10000 + e of
+  SEED, and the benchmark's tuning and reporting seeds, 1 and 2026, are refused) with target
+  following's training rules: a target lost (or, with ``saturated_reset``, seen only at the
+  3 m end of Table II's range) for 10 periods re-places ODIN behind it, a fresh start holds
+  still for one period; each episode starts at a random time along the path. Re-placements
+  end the transition, as in every training.
 - The learner preset and its overrides apply to both behaviors (Table I's and Table II's
   network presets respectively); target following takes ODIN's own velocity as in
   ``odin-mj train``.
@@ -87,14 +90,61 @@ def _recover(folder: Path) -> None:
         os.replace(old, folder)
 
 
-def make_mission_training_environment(cfg: Any, seed: int):
-    """The mission's task with target following's training rules (module docstring)."""
+#: ``--mission-path random:SEED``: a generated path per episode (module docstring).
+RANDOM_PATHS = "random:"
+#: Path index of trial k's episode e under ``random:SEED``: k * this + e (e < this).
+_PATHS_PER_TRIAL = 10000
+
+
+def random_paths_seed(mission_path: str) -> int | None:
+    """SEED of ``random:SEED`` (None for a shipped name or a CSV). ValueError for a malformed
+    spec, or for the benchmark's tuning or reporting path seed, whose paths the weights are
+    judged on and so must never be trained on."""
+    if not mission_path.startswith(RANDOM_PATHS):
+        return None
+    from odin_mj.apps.benchmark import REPORTING_PATH_SEED, TUNING_PATH_SEED
+
+    text = mission_path[len(RANDOM_PATHS) :]
+    try:
+        seed = int(text)
+    except ValueError:
+        raise ValueError(
+            f"mission path {mission_path!r}: expected random:SEED with SEED an integer"
+        ) from None
+    if seed < 0:
+        raise ValueError(f"mission path {mission_path!r}: SEED must be >= 0")
+    if seed in (TUNING_PATH_SEED, REPORTING_PATH_SEED):
+        raise ValueError(
+            f"mission path {mission_path!r}: path seed {seed} is the benchmark's "
+            f"{'tuning' if seed == TUNING_PATH_SEED else 'reporting'} set; train on another "
+            "seed so that the evaluation paths stay unseen"
+        )
+    return seed
+
+
+def episode_path(cfg: Any, trial: int, episode: int):
+    """The target's path for one episode: ``cfg.mission_path``, or under ``random:SEED`` path
+    ``trial * 10000 + episode`` of the generator's SEED (odin_mj.tasks.pathgen)."""
+    from odin_mj.tasks.mission import load_path
+
+    seed = random_paths_seed(cfg.mission_path)
+    if seed is None:
+        return load_path(cfg.mission_path)
+    if not 0 <= episode < _PATHS_PER_TRIAL:
+        raise ValueError(f"random mission paths allow {_PATHS_PER_TRIAL} episodes a trial")
+    from odin_mj.tasks.pathgen import generate_path
+
+    return generate_path(seed, trial * _PATHS_PER_TRIAL + episode).path
+
+
+def make_mission_training_environment(cfg: Any, seed: int, path=None):  # noqa: ANN001
+    """The mission's task with target following's training rules (module docstring), on
+    `path` (default: ``cfg.mission_path``, which must then be a shipped name or a CSV)."""
     from odin_mj.apps.train import make_training_config
     from odin_mj.tasks.mission import load_path
 
-    return make_environment(
-        make_training_config(cfg), "follow", seed=seed, path=load_path(cfg.mission_path)
-    )
+    path = load_path(cfg.mission_path) if path is None else path
+    return make_environment(make_training_config(cfg), "follow", seed=seed, path=path)
 
 
 def run_mission_episode(cfg: Any, env, agent: BehaviorAgent, rng: np.random.Generator) -> dict:
@@ -139,10 +189,18 @@ def run_mission_trial(cfg: Any, trial: int, out: Path, progress=None) -> dict:  
     by_name = {b.name: b for b in behaviors}
     everyone = [by_name.get(n) or behavior_class(n)() for n in MISSION_BEHAVIORS]
     agent = BehaviorAgent(everyone, cfg.coordinator, cfg.velocity_input)
+    per_episode = random_paths_seed(cfg.mission_path) is not None
     if len(rewards) < cfg.episodes:
-        env = make_mission_training_environment(cfg, seed)
+        env = None
         try:
             for episode in range(len(rewards), cfg.episodes):
+                if env is None or per_episode:  # a new path: a new environment
+                    if env is not None:
+                        env.task.close()
+                        env = None
+                    env = make_mission_training_environment(
+                        cfg, seed, episode_path(cfg, trial, episode)
+                    )
                 result = run_mission_episode(cfg, env, agent, _episode_rng(seed, episode))
                 rewards.append(result["reward"])
                 by_behavior.append(result["by_behavior"])
@@ -160,5 +218,6 @@ def run_mission_trial(cfg: Any, trial: int, out: Path, progress=None) -> dict:  
                 if progress is not None:
                     progress.put(1)
         finally:
-            env.task.close()
+            if env is not None:
+                env.task.close()
     return {"seed": seed, "episode_rewards": rewards, "episode_rewards_by_behavior": by_behavior}

@@ -205,6 +205,15 @@ class NQLConfig:
     pre-activations back toward the linear zone that large steps push them out of
     (``recycle_period`` renews the units that are lost already)."""
 
+    output_bias_rate: float = 1.0
+    """SGD's step on the output neuron's bias, as a multiple of the step size (1: the same step
+    as every other parameter, as in the paper). A TD error of one sign over a whole database
+    (the values of a poor early policy falling from ``init_q`` towards its own, Table II's
+    -1 rewards bootstrapped over 1 / (1 - gamma) periods) moves the hidden units as much as
+    that bias, and pushes Table II's few sigmoid units into saturation; a faster bias takes up
+    the common shift of Q, leaving the hidden units the TD errors' differences between states
+    and actions. SGD only: Adam's step does not depend on a gradient's scale."""
+
     recycle_period: int = 0
     """Recycle dormant hidden units every this many updates (0: off, as in the paper).
 
@@ -224,6 +233,17 @@ class NQLConfig:
 
     recycle_std: float = 0.01
     """Relative output deviation below which ``recycle_period`` recycles a hidden unit."""
+
+    recycle_slope: float = 0.0
+    """Also recycle a hidden unit whose mean slope over the samples (the activation's derivative,
+    relative to its largest: 1/4 for the logistic, 1 for tanh) is below this (0: off). A unit
+    far out on its plateau can still vary by a few percent of its range, so ``recycle_std``
+    keeps it, yet it passes almost no gradient. The trial of the 4-2 network that stayed below
+    0 for 10 episodes in round 4 (renders/learning/table2-tuning/README.md) ended with all four
+    first-layer units so (pre-activations -9 to +9, slopes 0.010-0.021, output deviations
+    0.015-0.019): its second layer, fed near-constant inputs, went dormant again after each of
+    its 65 recycles. In the trials that learnt, every first-layer unit's slope was >= 0.05.
+    Recycling such a unit keeps the function only to within its small variation."""
 
     recycle_samples: int = 1000
     """Newest database samples over which ``recycle_period`` measures the units' outputs."""
@@ -271,12 +291,21 @@ class NQLConfig:
             raise ValueError(f"lr_decay_updates must be >= 0, got {self.lr_decay_updates}")
         if not (np.isfinite(self.weight_decay) and self.weight_decay >= 0):
             raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+        if not (np.isfinite(self.output_bias_rate) and self.output_bias_rate > 0):
+            raise ValueError(f"output_bias_rate must be > 0, got {self.output_bias_rate}")
+        if self.output_bias_rate != 1.0 and self.optimizer != "sgd":
+            raise ValueError(
+                "output_bias_rate is an SGD setting (Adam's step ignores a gradient's scale); "
+                f"optimizer is {self.optimizer!r}"
+            )
         if not (np.isfinite(self.q_scale) and self.q_scale > 0):
             raise ValueError(f"q_scale must be positive, got {self.q_scale}")
         if self.recycle_period < 0 or self.recycle_samples < 1:
             raise ValueError("need recycle_period >= 0 and recycle_samples >= 1")
         if not 0.0 < self.recycle_std < 1.0:
             raise ValueError(f"recycle_std must lie in (0, 1), got {self.recycle_std}")
+        if not 0.0 <= self.recycle_slope < 1.0:
+            raise ValueError(f"recycle_slope must lie in [0, 1), got {self.recycle_slope}")
         if self.recycle_period and not self.replay_size:
             raise ValueError("recycle_period needs a replay database (replay_size > 0)")
         if self.replay_priority < 0:
@@ -574,7 +603,11 @@ class NeuralQLearner:
         for layer in range(len(cfg.hidden)):
             h = acts[layer + 1]
             deviation = h.std(axis=0) / (0.5 if logistic else 1.0)
-            dead = np.flatnonzero(deviation < cfg.recycle_std)
+            dormant = deviation < cfg.recycle_std
+            if cfg.recycle_slope:
+                slope = (h * (1.0 - h)).mean(axis=0) / 0.25 if logistic else (1.0 - h**2).mean(0)
+                dormant |= slope < cfg.recycle_slope
+            dead = np.flatnonzero(dormant)
             if not len(dead):
                 continue
             w_in, b_in = self._params[2 * layer], self._params[2 * layer + 1]
@@ -602,6 +635,8 @@ class NeuralQLearner:
             lr /= 1.0 + self.n_updates / self.config.lr_decay_updates
         if self.config.weight_decay:
             self._grad_flat += self.config.weight_decay * self._flat
+        if self.config.output_bias_rate != 1.0:
+            self._grads[-1] *= self.config.output_bias_rate
         self._opt.step(self._flat, self._grad_flat, lr)
         self._form_online = None
 

@@ -51,9 +51,15 @@ class TorchQLearner:
         self._torch = torch
         reference = NeuralQLearner(n_state, config, seed)
         cfg = self.config = reference.config
-        if cfg.recycle_period or cfg.q_scale != 1.0 or cfg.weight_decay:
+        if (
+            cfg.recycle_period
+            or cfg.q_scale != 1.0
+            or cfg.weight_decay
+            or cfg.output_bias_rate != 1
+        ):
             raise ValueError(
-                "the torch comparison learner has no recycle_period, q_scale or weight_decay"
+                "the torch comparison learner has no recycle_period, q_scale, weight_decay or "
+                "output_bias_rate"
             )
         self.dtype = getattr(torch, dtype)
         layers: list[torch.nn.Module] = []

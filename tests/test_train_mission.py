@@ -1,0 +1,74 @@
+"""``odin-mj train mission`` (odin_mj.apps.train_mission): its target paths, a short run and its
+resume."""
+
+import numpy as np
+import pytest
+
+from odin_mj.apps import train_mission
+from odin_mj.apps.train import TrainConfig, run_trial
+from odin_mj.behavior.checkpoint import read_checkpoint
+from odin_mj.tasks.pathgen import generate_path
+
+
+def _cfg(**kw) -> TrainConfig:
+    base = dict(behavior="mission", dof="all", trials=1, episodes=2, iterations=15)
+    return TrainConfig(**{**base, **kw})
+
+
+@pytest.mark.parametrize("spec", ["random:", "random:x", "random:-3", "random:1", "random:2026"])
+def test_random_paths_refuse_malformed_specs_and_the_benchmarks_seeds(spec):
+    with pytest.raises(ValueError, match="mission path"):
+        train_mission.random_paths_seed(spec)
+    with pytest.raises(ValueError, match="mission path"):
+        _cfg(mission_path=spec)
+
+
+def test_shipped_and_csv_paths_are_not_random():
+    assert train_mission.random_paths_seed("default") is None
+    with pytest.raises(FileNotFoundError):
+        _cfg(mission_path="random-but-a-file.csv")
+
+
+def test_random_paths_give_each_episode_of_each_trial_its_own_generated_path():
+    cfg = _cfg(mission_path="random:7")
+    paths = {
+        (k, e): train_mission.episode_path(cfg, k, e).waypoints for k in (0, 1) for e in (0, 1)
+    }
+    for (k, e), waypoints in paths.items():
+        np.testing.assert_array_equal(waypoints, generate_path(7, k * 10000 + e).path.waypoints)
+    rows = [w.tobytes() for w in paths.values()]
+    assert len(set(rows)) == 4
+    default = _cfg()
+    for e in (0, 1):  # a named path is the same in every episode
+        np.testing.assert_array_equal(
+            train_mission.episode_path(default, 0, e).waypoints,
+            train_mission.episode_path(default, 1, 3).waypoints,
+        )
+
+
+def _weights(folder):
+    out = {}
+    for name in ("target_following", "obstacle_avoidance"):
+        payload = read_checkpoint(folder / f"{name}.ckpt")
+        for dof, learner in payload["learners"].items():
+            for i, array in enumerate(learner["network"]):
+                out[(name, dof, i)] = np.asarray(array)
+    return out
+
+
+def test_random_path_training_runs_and_resumes_to_the_same_weights(tmp_path):
+    cfg = _cfg(mission_path="random:7")
+    straight = run_trial(cfg, 0, tmp_path / "straight")
+    assert len(straight["episode_rewards"]) == 2
+    assert set(straight["episode_rewards_by_behavior"][0]) == {
+        "target-following",
+        "obstacle-avoidance",
+    }
+    run_trial(_cfg(mission_path="random:7", episodes=1), 0, tmp_path / "resumed")
+    resumed = run_trial(cfg, 0, tmp_path / "resumed")
+    assert resumed == straight
+    a = _weights(tmp_path / "straight" / "trials" / "trial_00")
+    b = _weights(tmp_path / "resumed" / "trials" / "trial_00")
+    assert a.keys() == b.keys() and a
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=str(key))
