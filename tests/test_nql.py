@@ -515,15 +515,20 @@ def test_q_scale_is_the_rewards_scaled_down(gap: float) -> None:
         NQLConfig.paper(q_scale=0.0)
 
 
+def _one_step(cfg: NQLConfig) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """A learner of seed 6's weights before and after one update on the same transition."""
+    learner = NeuralQLearner(2, cfg, seed=6)
+    before = learner.weights()
+    learner.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
+    return before, learner.weights()
+
+
 def test_weight_decay_adds_the_l2_gradient() -> None:
     """One SGD step with weight decay wd = the plain step plus lr * wd * the parameters."""
     wd = 0.01
-    plain = NeuralQLearner(2, PAPER, seed=6)
-    decayed = NeuralQLearner(2, NQLConfig.paper(weight_decay=wd), seed=6)
-    before = plain.weights()
-    plain.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
-    decayed.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
-    for w0, w_plain, w_decayed in zip(before, plain.weights(), decayed.weights(), strict=True):
+    before, plain = _one_step(PAPER)
+    _, decayed = _one_step(NQLConfig.paper(weight_decay=wd))
+    for w0, w_plain, w_decayed in zip(before, plain, decayed, strict=True):
         np.testing.assert_allclose(w_decayed, w_plain - PAPER.alpha * wd * w0, atol=1e-12)
     with pytest.raises(ValueError, match="weight_decay"):
         NQLConfig.paper(weight_decay=-1.0)
@@ -533,20 +538,14 @@ def test_output_bias_rate_scales_only_the_output_bias_step() -> None:
     """One SGD step with output_bias_rate k: every parameter moves as in the plain step but
     the output bias, which moves k times as far; 1 is the plain step itself."""
     k = 10.0
-    plain = NeuralQLearner(2, PAPER, seed=6)
-    fast = NeuralQLearner(2, NQLConfig.paper(output_bias_rate=k), seed=6)
-    before = plain.weights()
-    plain.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
-    fast.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
-    *w_plain, b_plain = plain.weights()
-    *w_fast, b_fast = fast.weights()
+    before, plain = _one_step(PAPER)
+    *w_plain, b_plain = plain
+    *w_fast, b_fast = _one_step(NQLConfig.paper(output_bias_rate=k))[1]
     for a, b in zip(w_plain, w_fast, strict=True):
         np.testing.assert_array_equal(a, b)
     assert np.all(b_plain != before[-1])
     np.testing.assert_allclose(b_fast - before[-1], k * (b_plain - before[-1]), rtol=1e-12)
-    same = NeuralQLearner(2, NQLConfig.paper(output_bias_rate=1.0), seed=6)
-    same.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
-    for a, b in zip(plain.weights(), same.weights(), strict=True):
+    for a, b in zip(plain, _one_step(NQLConfig.paper(output_bias_rate=1.0))[1], strict=True):
         np.testing.assert_array_equal(a, b)
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="output_bias_rate"):

@@ -212,7 +212,9 @@ class NQLConfig:
     -1 rewards bootstrapped over 1 / (1 - gamma) periods) moves the hidden units as much as
     that bias, and pushes Table II's few sigmoid units into saturation; a faster bias takes up
     the common shift of Q, leaving the hidden units the TD errors' differences between states
-    and actions. SGD only: Adam's step does not depend on a gradient's scale."""
+    and actions. SGD only: Adam's step does not depend on a gradient's scale. Measured on the
+    4-2 network with ``sonql-recycle`` (10 times, seed 100, renders/learning/table2-tuning,
+    round 4): 4 of 6 trials >= 900 from episode 5, no better than without."""
 
     recycle_period: int = 0
     """Recycle dormant hidden units every this many updates (0: off, as in the paper).
@@ -242,8 +244,11 @@ class NQLConfig:
     0 for 10 episodes in round 4 (renders/learning/table2-tuning/README.md) ended with all four
     first-layer units so (pre-activations -9 to +9, slopes 0.010-0.021, output deviations
     0.015-0.019): its second layer, fed near-constant inputs, went dormant again after each of
-    its 65 recycles. In the trials that learnt, every first-layer unit's slope was >= 0.05.
-    Recycling such a unit keeps the function only to within its small variation."""
+    its 65 recycles. In the round's 24 other checkpoints every first-layer unit's slope was
+    >= 0.05 and every second-layer unit's >= 0.035, hence 0.025 with ``sonql-recycle`` (on seed
+    100: 11 of 13 trials >= 900 from episode 5, none that never learnt, against 10 of 13; on
+    seed 0, reported once, 7 of 13 against 10 of 13: not kept in any preset). Recycling such a
+    unit keeps the function only to within its small variation."""
 
     recycle_samples: int = 1000
     """Newest database samples over which ``recycle_period`` measures the units' outputs."""
