@@ -195,6 +195,11 @@ CASES = [
         "train",
         _args("train", "mission", "--mission-path", "random:x"),
     ),
+    (
+        "train-mission-cycle-empty-item",
+        "train",
+        _args("train", "mission", "--mission-path", "default,,train-x"),
+    ),
     ("mission-fail-thruster-0", "mission", _args(*M, "--fail-thruster", "0")),
     ("mission-fail-thruster-9", "mission", _args(*M, "--fail-thruster", "9")),
     ("mission-fail-thruster-text", "mission", _args(*M, "--fail-thruster", "one")),

@@ -72,3 +72,33 @@ def test_random_path_training_runs_and_resumes_to_the_same_weights(tmp_path):
     assert a.keys() == b.keys() and a
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=str(key))
+
+
+def test_a_list_of_paths_is_cycled_episode_by_episode():
+    from odin_mj.tasks.paths import load_shipped_path, training_path
+
+    cfg = _cfg(mission_path="default, train-x,train-z")
+    expected = [
+        load_shipped_path("default"),
+        training_path("x"),
+        training_path("z"),
+    ]
+    for episode in range(7):
+        np.testing.assert_array_equal(
+            train_mission.episode_path(cfg, 2, episode).waypoints,
+            expected[episode % 3].waypoints,
+        )
+
+
+@pytest.mark.parametrize(
+    "spec, error",
+    [
+        ("default,,train-x", ValueError),
+        ("default,random:7", ValueError),
+        ("default,nowhere.csv", FileNotFoundError),
+        ("train-w", FileNotFoundError),
+    ],
+)
+def test_a_bad_item_in_a_path_list_fails_before_training(spec, error):
+    with pytest.raises(error):
+        _cfg(mission_path=spec)

@@ -310,9 +310,10 @@ def _train_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     p.add_argument(
         "--mission-path",
         default=TrainConfig.mission_path,
-        help="train mission: the target's path (a shipped name or a CSV t,x,y,z), or "
+        help="train mission: the target's path (a shipped name or a CSV t,x,y,z); "
         "random:SEED for a new generated path every episode (not seed 1 or 2026: the "
-        "benchmark's tuning and reporting sets)",
+        "benchmark's tuning and reporting sets); or a comma-separated list cycled episode by "
+        "episode, whose items may also be train-x, train-y, train-z (a DOF's own training path)",
     )
     p.add_argument("--trials", type=_bounded(_positive_int, 1, MAX_TRIALS), default=13)
     p.add_argument("--episodes", type=_positive_int, default=10)

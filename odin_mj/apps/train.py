@@ -106,8 +106,9 @@ class TrainConfig:
     coordinator: str = "hybrid"
     """``train mission`` only: the coordinator in the loop (odin_mj.behavior.coordination)."""
     mission_path: str = "default"
-    """``train mission`` only: the target's path (a shipped name or a CSV), or ``random:SEED``:
-    a new generated path every episode (odin_mj.apps.train_mission)."""
+    """``train mission`` only: the target's path (a shipped name or a CSV), ``random:SEED`` (a
+    new generated path every episode), or a comma-separated list cycled episode by episode
+    whose items may also be ``train-x``, ``train-y``, ``train-z`` (odin_mj.apps.train_mission)."""
     tracker_overrides: dict = dataclasses.field(default_factory=dict)
     """TrackerConfig fields (the alpha-beta filter of Table II's speed input) replaced for this
     run, e.g. {"alpha": 0.8, "beta": 0.4}: perception ablations as data."""
@@ -124,11 +125,9 @@ class TrainConfig:
         if self.behavior == MISSION:
             if self.dof != "all":
                 raise ValueError("train mission learns every DOF: use --dof all")
-            from odin_mj.apps.train_mission import random_paths_seed
-            from odin_mj.tasks.mission import load_path
+            from odin_mj.apps.train_mission import check_mission_path
 
-            if random_paths_seed(self.mission_path) is None:
-                load_path(self.mission_path)  # a bad path fails here, before any work
+            check_mission_path(self.mission_path)  # a bad path fails here, before any work
         if self.coordinator not in COORDINATORS:
             raise ValueError(
                 f"coordinator must be one of {tuple(COORDINATORS)}, got {self.coordinator!r}"

@@ -10,7 +10,9 @@ sonars are in the loop as in the mission. Choices where the paper is silent:
 - The task is the mission's (``FollowTask`` on ``TrainConfig.mission_path``, default the
   ``default`` path; ``random:SEED`` draws a new path of the benchmark's generator,
   odin_mj.tasks.pathgen, for every episode: trial k's episode e gets path k * 10000 + e of
-  SEED, and the benchmark's tuning and reporting seeds, 1 and 2026, are refused) with target
+  SEED, and the benchmark's tuning and reporting seeds, 1 and 2026, are refused; a
+  comma-separated list cycles its paths episode by episode, ``train-x`` / ``-y`` / ``-z``
+  naming a DOF's own training path) with target
   following's training rules: a target lost (or, with ``saturated_reset``, seen only at the
   3 m end of Table II's range) for 10 periods re-places ODIN behind it, a fresh start holds
   still for one period; each episode starts at a random time along the path. Re-placements
@@ -122,14 +124,46 @@ def random_paths_seed(mission_path: str) -> int | None:
     return seed
 
 
-def episode_path(cfg: Any, trial: int, episode: int):
-    """The target's path for one episode: ``cfg.mission_path``, or under ``random:SEED`` path
-    ``trial * 10000 + episode`` of the generator's SEED (odin_mj.tasks.pathgen)."""
-    from odin_mj.tasks.mission import load_path
+#: ``--mission-path`` items naming one DOF's own training path (odin_mj.tasks.paths.training_path).
+TRAINING_PATHS = {"train-x": "x", "train-y": "y", "train-z": "z"}
 
+
+def path_cycle(mission_path: str) -> list[str]:
+    """The items of a comma-separated ``--mission-path`` (one item: a single path). Each item
+    is a shipped name, a CSV, or ``train-x`` / ``train-y`` / ``train-z`` (that DOF's own
+    training path: the target moving along it alone); episode e trains on item e mod their
+    number. ``random:SEED`` stands alone. ValueError for an empty item or a misplaced random."""
+    items = [item.strip() for item in mission_path.split(",")]
+    if any(not item for item in items):
+        raise ValueError(f"mission path {mission_path!r}: an empty item")
+    if len(items) > 1 and any(item.startswith(RANDOM_PATHS) for item in items):
+        raise ValueError(f"mission path {mission_path!r}: random:SEED cannot be cycled")
+    return items
+
+
+def _load_item(item: str):  # noqa: ANN202
+    from odin_mj.tasks.mission import load_path
+    from odin_mj.tasks.paths import training_path
+
+    return training_path(TRAINING_PATHS[item]) if item in TRAINING_PATHS else load_path(item)
+
+
+def check_mission_path(mission_path: str) -> None:
+    """Fail now, before any training, on a bad ``--mission-path`` (ValueError, or the loader's
+    FileNotFoundError for a missing CSV)."""
+    if random_paths_seed(mission_path) is None:
+        for item in path_cycle(mission_path):
+            _load_item(item)
+
+
+def episode_path(cfg: Any, trial: int, episode: int):
+    """The target's path for one episode: the ``cfg.mission_path`` item for this episode
+    (``path_cycle``), or under ``random:SEED`` path ``trial * 10000 + episode`` of the
+    generator's SEED (odin_mj.tasks.pathgen)."""
     seed = random_paths_seed(cfg.mission_path)
     if seed is None:
-        return load_path(cfg.mission_path)
+        items = path_cycle(cfg.mission_path)
+        return _load_item(items[episode % len(items)])
     if not 0 <= episode < _PATHS_PER_TRIAL:
         raise ValueError(f"random mission paths allow {_PATHS_PER_TRIAL} episodes a trial")
     from odin_mj.tasks.pathgen import generate_path
@@ -141,9 +175,8 @@ def make_mission_training_environment(cfg: Any, seed: int, path=None):  # noqa: 
     """The mission's task with target following's training rules (module docstring), on
     `path` (default: ``cfg.mission_path``, which must then be a shipped name or a CSV)."""
     from odin_mj.apps.train import make_training_config
-    from odin_mj.tasks.mission import load_path
 
-    path = load_path(cfg.mission_path) if path is None else path
+    path = _load_item(cfg.mission_path) if path is None else path
     return make_environment(make_training_config(cfg), "follow", seed=seed, path=path)
 
 
@@ -189,7 +222,9 @@ def run_mission_trial(cfg: Any, trial: int, out: Path, progress=None) -> dict:  
     by_name = {b.name: b for b in behaviors}
     everyone = [by_name.get(n) or behavior_class(n)() for n in MISSION_BEHAVIORS]
     agent = BehaviorAgent(everyone, cfg.coordinator, cfg.velocity_input)
-    per_episode = random_paths_seed(cfg.mission_path) is not None
+    per_episode = (
+        random_paths_seed(cfg.mission_path) is not None or len(path_cycle(cfg.mission_path)) > 1
+    )
     if len(rewards) < cfg.episodes:
         env = None
         try:
