@@ -478,6 +478,8 @@ def test_recycle_slope_renews_a_unit_on_its_plateau_that_recycle_std_keeps() -> 
         NQLConfig.paper(replay_size=10, recycle_period=100, recycle_slope=1.0)
     with pytest.raises(ValueError, match="recycle_slope"):
         NQLConfig.paper(replay_size=10, recycle_period=100, recycle_slope=-0.1)
+    with pytest.raises(ValueError, match="recycle_slope needs recycle_period"):
+        NQLConfig.paper(replay_size=10, recycle_slope=0.03)
 
 
 def test_recycling_leaves_active_units_and_runs_on_its_period() -> None:

@@ -171,12 +171,11 @@ def episode_path(cfg: Any, trial: int, episode: int):
     return generate_path(seed, trial * _PATHS_PER_TRIAL + episode).path
 
 
-def make_mission_training_environment(cfg: Any, seed: int, path=None):  # noqa: ANN001
+def make_mission_training_environment(cfg: Any, seed: int, path):  # noqa: ANN001
     """The mission's task with target following's training rules (module docstring), on
-    `path` (default: ``cfg.mission_path``, which must then be a shipped name or a CSV)."""
+    `path` (a TargetPath: ``episode_path``'s for the episode)."""
     from odin_mj.apps.train import make_training_config
 
-    path = _load_item(cfg.mission_path) if path is None else path
     return make_environment(make_training_config(cfg), "follow", seed=seed, path=path)
 
 

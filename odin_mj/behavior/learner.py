@@ -311,6 +311,8 @@ class NQLConfig:
             raise ValueError(f"recycle_std must lie in (0, 1), got {self.recycle_std}")
         if not 0.0 <= self.recycle_slope < 1.0:
             raise ValueError(f"recycle_slope must lie in [0, 1), got {self.recycle_slope}")
+        if self.recycle_slope and not self.recycle_period:
+            raise ValueError("recycle_slope needs recycle_period > 0 (it is a recycling test)")
         if self.recycle_period and not self.replay_size:
             raise ValueError("recycle_period needs a replay database (replay_size > 0)")
         if self.replay_priority < 0:
@@ -610,7 +612,9 @@ class NeuralQLearner:
             deviation = h.std(axis=0) / (0.5 if logistic else 1.0)
             dormant = deviation < cfg.recycle_std
             if cfg.recycle_slope:
-                slope = (h * (1.0 - h)).mean(axis=0) / 0.25 if logistic else (1.0 - h**2).mean(0)
+                slope = (
+                    (h * (1.0 - h)).mean(axis=0) / 0.25 if logistic else (1.0 - h**2).mean(axis=0)
+                )
                 dormant |= slope < cfg.recycle_slope
             dead = np.flatnonzero(dormant)
             if not len(dead):
