@@ -188,12 +188,27 @@ CASES = [
     (
         "train-mission-random-reporting-seed",
         "train",
-        _args("train", "mission", "--mission-path", "random:2026"),
+        _args("train", "mission", "--mission-path", "random", "--path-seed", "2026"),
     ),
     (
         "train-mission-random-no-seed",
         "train",
-        _args("train", "mission", "--mission-path", "random:x"),
+        _args("train", "mission", "--mission-path", "random"),
+    ),
+    (
+        "train-mission-random-bad-seed",
+        "train",
+        _args("train", "mission", "--mission-path", "random", "--path-seed", "x"),
+    ),
+    (
+        "train-mission-random-old-spelling",
+        "train",
+        _args("train", "mission", "--mission-path", "random:7"),
+    ),
+    (
+        "train-path-seed-without-mission",
+        "train",
+        _args("train", "target-following", "--path-seed", "7"),
     ),
     (
         "train-mission-cycle-empty-item",

@@ -15,22 +15,36 @@ def _cfg(**kw) -> TrainConfig:
     return TrainConfig(**{**base, **kw})
 
 
-@pytest.mark.parametrize("spec", ["random:", "random:x", "random:-3", "random:1", "random:2026"])
-def test_random_paths_refuse_malformed_specs_and_the_benchmarks_seeds(spec):
-    with pytest.raises(ValueError, match="mission path"):
-        train_mission.random_paths_seed(spec)
-    with pytest.raises(ValueError, match="mission path"):
+@pytest.mark.parametrize("seed", [-3, 1, 2026, 1.5, True, "7"])
+def test_random_paths_refuse_bad_seeds_and_the_benchmarks_seeds(seed):
+    with pytest.raises(ValueError, match="path seed"):
+        train_mission.check_path_seed(seed)
+    with pytest.raises(ValueError, match="path seed"):
+        _cfg(mission_path="random", path_seed=seed)
+
+
+@pytest.mark.parametrize("spec", ["random:", "random:7", "default,random:x"])
+def test_the_old_random_seed_spelling_says_the_new_one(spec):
+    with pytest.raises(ValueError, match="--path-seed"):
         _cfg(mission_path=spec)
 
 
-def test_shipped_and_csv_paths_are_not_random():
-    assert train_mission.random_paths_seed("default") is None
+def test_random_needs_a_path_seed_and_a_path_seed_needs_random():
+    with pytest.raises(ValueError, match="needs --path-seed"):
+        _cfg(mission_path="default,random")
+    with pytest.raises(ValueError, match="only a 'random' item"):
+        _cfg(mission_path="default", path_seed=7)
+    with pytest.raises(ValueError, match="train mission"):
+        TrainConfig(behavior="target-following", path_seed=7)
+
+
+def test_a_csv_named_like_random_is_a_file():
     with pytest.raises(FileNotFoundError):
         _cfg(mission_path="random-but-a-file.csv")
 
 
 def test_random_paths_give_each_episode_of_each_trial_its_own_generated_path():
-    cfg = _cfg(mission_path="random:7")
+    cfg = _cfg(mission_path="random", path_seed=7)
     paths = {
         (k, e): train_mission.episode_path(cfg, k, e).waypoints for k in (0, 1) for e in (0, 1)
     }
@@ -57,14 +71,14 @@ def _weights(folder):
 
 
 def test_random_path_training_runs_and_resumes_to_the_same_weights(tmp_path):
-    cfg = _cfg(mission_path="random:7")
+    cfg = _cfg(mission_path="random", path_seed=7)
     straight = run_trial(cfg, 0, tmp_path / "straight")
     assert len(straight["episode_rewards"]) == 2
     assert set(straight["episode_rewards_by_behavior"][0]) == {
         "target-following",
         "obstacle-avoidance",
     }
-    run_trial(_cfg(mission_path="random:7", episodes=1), 0, tmp_path / "resumed")
+    run_trial(_cfg(mission_path="random", path_seed=7, episodes=1), 0, tmp_path / "resumed")
     resumed = run_trial(cfg, 0, tmp_path / "resumed")
     assert resumed == straight
     a = _weights(tmp_path / "straight" / "trials" / "trial_00")
@@ -90,11 +104,24 @@ def test_a_list_of_paths_is_cycled_episode_by_episode():
         )
 
 
+def test_a_random_item_in_a_cycle_draws_its_episodes_path():
+    cfg = _cfg(mission_path="train-y,random", path_seed=7)
+    np.testing.assert_array_equal(
+        train_mission.episode_path(cfg, 1, 3).waypoints,
+        generate_path(7, 10003).path.waypoints,
+    )
+    np.testing.assert_array_equal(
+        train_mission.episode_path(cfg, 1, 2).waypoints,
+        train_mission.episode_path(cfg, 0, 0).waypoints,
+    )
+
+
 @pytest.mark.parametrize(
     "spec, error",
     [
         ("default,,train-x", ValueError),
         ("default,random:7", ValueError),
+        ("default,random", ValueError),
         ("default,nowhere.csv", FileNotFoundError),
         ("train-w", FileNotFoundError),
     ],

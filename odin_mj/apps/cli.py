@@ -310,10 +310,17 @@ def _train_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     p.add_argument(
         "--mission-path",
         default=TrainConfig.mission_path,
-        help="train mission: the target's path (a shipped name or a CSV t,x,y,z); "
-        "random:SEED for a new generated path every episode (not seed 1 or 2026: the "
-        "benchmark's tuning and reporting sets); or a comma-separated list cycled episode by "
-        "episode, whose items may also be train-x, train-y, train-z (a DOF's own training path)",
+        help="train mission: the target's path (a shipped name or a CSV t,x,y,z); 'random' "
+        "for a new generated path every episode (seed in --path-seed); or a comma-separated "
+        "list of these cycled episode by episode, whose items may also be train-x, train-y, "
+        "train-z (a DOF's own training path)",
+    )
+    p.add_argument(
+        "--path-seed",
+        type=_nonnegative_int,
+        default=None,
+        help="train mission: the path generator's seed of --mission-path's 'random' items "
+        "(not 1 or 2026: the benchmark's tuning and reporting sets)",
     )
     p.add_argument("--trials", type=_bounded(_positive_int, 1, MAX_TRIALS), default=13)
     p.add_argument("--episodes", type=_positive_int, default=10)
@@ -553,6 +560,7 @@ def _train_config(args: argparse.Namespace, learner_overrides: dict):  # noqa: A
         dof=args.dof or ("all" if args.behavior == "mission" else "x"),
         coordinator=args.coordinator,
         mission_path=args.mission_path,
+        path_seed=args.path_seed,
         trials=args.trials,
         episodes=args.episodes,
         iterations=args.iterations,

@@ -106,9 +106,14 @@ class TrainConfig:
     coordinator: str = "hybrid"
     """``train mission`` only: the coordinator in the loop (odin_mj.behavior.coordination)."""
     mission_path: str = "default"
-    """``train mission`` only: the target's path (a shipped name or a CSV), ``random:SEED`` (a
-    new generated path every episode), or a comma-separated list cycled episode by episode
-    whose items may also be ``train-x``, ``train-y``, ``train-z`` (odin_mj.apps.train_mission)."""
+    """``train mission`` only: the target's path (a shipped name or a CSV), ``random`` (a new
+    generated path every episode, of generator seed `path_seed`), or a comma-separated list of
+    these cycled episode by episode whose items may also be ``train-x``, ``train-y``,
+    ``train-z`` (odin_mj.apps.train_mission)."""
+    path_seed: int | None = None
+    """``train mission`` only: the path generator's seed of `mission_path`'s ``random`` items
+    (odin_mj.tasks.pathgen; not 1 or 2026, the benchmark's tuning and reporting sets). None
+    when no item is ``random``."""
     tracker_overrides: dict = dataclasses.field(default_factory=dict)
     """TrackerConfig fields (the alpha-beta filter of Table II's speed input) replaced for this
     run, e.g. {"alpha": 0.8, "beta": 0.4}: perception ablations as data."""
@@ -127,7 +132,10 @@ class TrainConfig:
                 raise ValueError("train mission learns every DOF: use --dof all")
             from odin_mj.apps.train_mission import check_mission_path
 
-            check_mission_path(self.mission_path)  # a bad path fails here, before any work
+            # A bad path fails here, before any work.
+            check_mission_path(self.mission_path, self.path_seed)
+        elif self.path_seed is not None:
+            raise ValueError("--path-seed is for train mission's random paths")
         if self.coordinator not in COORDINATORS:
             raise ValueError(
                 f"coordinator must be one of {tuple(COORDINATORS)}, got {self.coordinator!r}"
@@ -179,7 +187,8 @@ class TrainConfig:
 def nql_config_for(cfg: TrainConfig, behavior: str):
     """The learner of ``behavior`` in the run ``cfg`` (its Table preset, cfg's preset and
     overrides, the own-velocity input where the behavior takes it)."""
-    return _nql_config(dataclasses.replace(cfg, behavior=behavior, dof="all"))
+    one = dataclasses.replace(cfg, behavior=behavior, dof="all", path_seed=None)  # mission's only
+    return _nql_config(one)
 
 
 def _nql_config(cfg: TrainConfig):

@@ -8,11 +8,11 @@ off-policy from that applied command (section III), whoever had control. The cam
 sonars are in the loop as in the mission. Choices where the paper is silent:
 
 - The task is the mission's (``FollowTask`` on ``TrainConfig.mission_path``, default the
-  ``default`` path; ``random:SEED`` draws a new path of the benchmark's generator,
-  odin_mj.tasks.pathgen, for every episode: trial k's episode e gets path k * 10000 + e of
-  SEED, and the benchmark's tuning and reporting seeds, 1 and 2026, are refused; a
-  comma-separated list cycles its paths episode by episode, ``train-x`` / ``-y`` / ``-z``
-  naming a DOF's own training path) with target
+  ``default`` path; a comma-separated list cycles its paths episode by episode, ``train-x`` /
+  ``-y`` / ``-z`` naming a DOF's own training path and ``random`` a new path of the
+  benchmark's generator, odin_mj.tasks.pathgen, for every episode: trial k's episode e gets
+  path k * 10000 + e of ``TrainConfig.path_seed``, and the benchmark's tuning and reporting
+  seeds, 1 and 2026, are refused) with target
   following's training rules: a target lost (or, with ``saturated_reset``, seen only at the
   3 m end of Table II's range) for 10 periods re-places ODIN behind it, a fresh start holds
   still for one period; each episode starts at a random time along the path. Re-placements
@@ -92,52 +92,48 @@ def _recover(folder: Path) -> None:
         os.replace(old, folder)
 
 
-#: ``--mission-path random:SEED``: a generated path per episode (module docstring).
-RANDOM_PATHS = "random:"
-#: Path index of trial k's episode e under ``random:SEED``: k * this + e (e < this).
+#: ``--mission-path`` item: a new generated path every episode, of generator seed
+#: ``--path-seed`` (``TrainConfig.path_seed``, the benchmark's option of that name).
+RANDOM_ITEM = "random"
+#: Path index of trial k's episode e under ``random``: k * this + e (e < this).
 _PATHS_PER_TRIAL = 10000
-
-
-def random_paths_seed(mission_path: str) -> int | None:
-    """SEED of ``random:SEED`` (None for a shipped name or a CSV). ValueError for a malformed
-    spec, or for the benchmark's tuning or reporting path seed, whose paths the weights are
-    judged on and so must never be trained on."""
-    if not mission_path.startswith(RANDOM_PATHS):
-        return None
-    from odin_mj.apps.benchmark import REPORTING_PATH_SEED, TUNING_PATH_SEED
-
-    text = mission_path[len(RANDOM_PATHS) :]
-    try:
-        seed = int(text)
-    except ValueError:
-        raise ValueError(
-            f"mission path {mission_path!r}: expected random:SEED with SEED an integer"
-        ) from None
-    if seed < 0:
-        raise ValueError(f"mission path {mission_path!r}: SEED must be >= 0")
-    if seed in (TUNING_PATH_SEED, REPORTING_PATH_SEED):
-        raise ValueError(
-            f"mission path {mission_path!r}: path seed {seed} is the benchmark's "
-            f"{'tuning' if seed == TUNING_PATH_SEED else 'reporting'} set; train on another "
-            "seed so that the evaluation paths stay unseen"
-        )
-    return seed
-
-
 #: ``--mission-path`` items naming one DOF's own training path (odin_mj.tasks.paths.training_path).
 TRAINING_PATHS = {"train-x": "x", "train-y": "y", "train-z": "z"}
 
 
+def check_path_seed(seed: int) -> int:
+    """The generator seed of ``random`` items. ValueError for a negative seed, or for the
+    benchmark's tuning or reporting path seed, whose paths the weights are judged on and so must
+    never be trained on."""
+    from odin_mj.apps.benchmark import REPORTING_PATH_SEED, TUNING_PATH_SEED
+
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"path seed must be an integer >= 0, got {seed!r}")
+    if seed in (TUNING_PATH_SEED, REPORTING_PATH_SEED):
+        raise ValueError(
+            f"path seed {seed} is the benchmark's "
+            f"{'tuning' if seed == TUNING_PATH_SEED else 'reporting'} set; train on another "
+            "seed so that the evaluation paths stay unseen"
+        )
+    return int(seed)
+
+
 def path_cycle(mission_path: str) -> list[str]:
     """The items of a comma-separated ``--mission-path`` (one item: a single path). Each item
-    is a shipped name, a CSV, or ``train-x`` / ``train-y`` / ``train-z`` (that DOF's own
-    training path: the target moving along it alone); episode e trains on item e mod their
-    number. ``random:SEED`` stands alone. ValueError for an empty item or a misplaced random."""
+    is a shipped name, a CSV, ``train-x`` / ``train-y`` / ``train-z`` (that DOF's own training
+    path: the target moving along it alone) or ``random`` (a generated path); episode e trains
+    on item e mod their number. ValueError for an empty item or the old ``random:SEED``."""
     items = [item.strip() for item in mission_path.split(",")]
     if any(not item for item in items):
         raise ValueError(f"mission path {mission_path!r}: an empty item")
-    if len(items) > 1 and any(item.startswith(RANDOM_PATHS) for item in items):
-        raise ValueError(f"mission path {mission_path!r}: random:SEED cannot be cycled")
+    for item in items:
+        if item.startswith(RANDOM_ITEM + ":"):
+            raise ValueError(
+                f"mission path {mission_path!r}: {item!r} is not a path; for a new generated "
+                f"path every episode give 'random' and its generator seed in --path-seed "
+                f"(e.g. --mission-path random --path-seed {item.split(':', 1)[1] or 7}), as "
+                "odin-mj benchmark takes it"
+            )
     return items
 
 
@@ -148,27 +144,37 @@ def _load_item(item: str):  # noqa: ANN202
     return training_path(TRAINING_PATHS[item]) if item in TRAINING_PATHS else load_path(item)
 
 
-def check_mission_path(mission_path: str) -> None:
-    """Fail now, before any training, on a bad ``--mission-path`` (ValueError, or the loader's
-    FileNotFoundError for a missing CSV)."""
-    if random_paths_seed(mission_path) is None:
-        for item in path_cycle(mission_path):
+def check_mission_path(mission_path: str, path_seed: int | None = None) -> None:
+    """Fail now, before any training, on a bad ``--mission-path`` or ``--path-seed``
+    (ValueError, or the loader's FileNotFoundError for a missing CSV)."""
+    items = path_cycle(mission_path)
+    if RANDOM_ITEM in items and path_seed is None:
+        raise ValueError(f"mission path {mission_path!r}: 'random' needs --path-seed SEED")
+    if RANDOM_ITEM not in items and path_seed is not None:
+        raise ValueError(
+            f"--path-seed {path_seed}: only a 'random' item of --mission-path draws paths "
+            f"(got {mission_path!r})"
+        )
+    if path_seed is not None:
+        check_path_seed(path_seed)
+    for item in items:
+        if item != RANDOM_ITEM:
             _load_item(item)
 
 
 def episode_path(cfg: Any, trial: int, episode: int):
     """The target's path for one episode: the ``cfg.mission_path`` item for this episode
-    (``path_cycle``), or under ``random:SEED`` path ``trial * 10000 + episode`` of the
-    generator's SEED (odin_mj.tasks.pathgen)."""
-    seed = random_paths_seed(cfg.mission_path)
-    if seed is None:
-        items = path_cycle(cfg.mission_path)
-        return _load_item(items[episode % len(items)])
+    (``path_cycle``); a ``random`` item is path ``trial * 10000 + episode`` of the generator's
+    seed ``cfg.path_seed`` (odin_mj.tasks.pathgen)."""
+    items = path_cycle(cfg.mission_path)
+    item = items[episode % len(items)]
+    if item != RANDOM_ITEM:
+        return _load_item(item)
     if not 0 <= episode < _PATHS_PER_TRIAL:
         raise ValueError(f"random mission paths allow {_PATHS_PER_TRIAL} episodes a trial")
     from odin_mj.tasks.pathgen import generate_path
 
-    return generate_path(seed, trial * _PATHS_PER_TRIAL + episode).path
+    return generate_path(cfg.path_seed, trial * _PATHS_PER_TRIAL + episode).path
 
 
 def make_mission_training_environment(cfg: Any, seed: int, path):  # noqa: ANN001
@@ -221,9 +227,8 @@ def run_mission_trial(cfg: Any, trial: int, out: Path, progress=None) -> dict:  
     by_name = {b.name: b for b in behaviors}
     everyone = [by_name.get(n) or behavior_class(n)() for n in MISSION_BEHAVIORS]
     agent = BehaviorAgent(everyone, cfg.coordinator, cfg.velocity_input)
-    per_episode = (
-        random_paths_seed(cfg.mission_path) is not None or len(path_cycle(cfg.mission_path)) > 1
-    )
+    items = path_cycle(cfg.mission_path)
+    per_episode = len(items) > 1 or RANDOM_ITEM in items
     if len(rewards) < cfg.episodes:
         env = None
         try:
