@@ -4,6 +4,7 @@ import dataclasses
 import json
 
 import numpy as np
+import pytest
 
 from odin_mj.apps.cli import main
 from odin_mj.apps.train import TrainConfig, run_trial
@@ -268,3 +269,61 @@ def test_swap_learner_takes_one_dof_from_another_checkpoint(tmp_path):
     bad.append(["--source", str(tmp_path / "none.ckpt"), "--dof", "x"])
     for args in bad:
         assert swap_main([*args, "--out", str(tmp_path / "bad")]) == 2
+
+
+def test_ship_weights_from_a_mission_run_picks_each_learner_by_its_own_critic(tmp_path):
+    """training/ship_weights.py --mission: per behavior and DOF, the trial whose own critic
+    has the best mean over the last three episodes, that trial's learner in the file."""
+    from ship_weights import assemble_mission  # training/ship_weights.py
+
+    from odin_mj.apps.train import nql_config_for
+    from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+    from odin_mj.behavior.checkpoint import read_checkpoint
+
+    cfg = TrainConfig(behavior="mission", dof="all")
+    run = tmp_path / "run"
+    classes = {
+        "target-following": TargetFollowingBehavior,
+        "obstacle-avoidance": ObstacleAvoidanceBehavior,
+    }
+    for k in (0, 1):
+        for name, cls in classes.items():
+            folder = run / "trials" / f"trial_{k:02d}"
+            folder.mkdir(parents=True, exist_ok=True)
+            cls(nql_config_for(cfg, name), seed=10 + k, dofs=(0, 1, 2)).save(
+                folder / cls.weights_file
+            )
+    # Who wins, per learner (the first episode, which scores the other way, is not counted).
+    wins = {"target-following": (1, 0, 1), "obstacle-avoidance": (0, 1, 0)}
+
+    def episodes(k: int) -> list[dict]:
+        late = {
+            name: {d: 900.0 + 50 * (w[i] == k) for i, d in enumerate("xyz")}
+            for name, w in wins.items()
+        }
+        early = {
+            name: {d: 1000.0 - 50 * (w[i] == k) for i, d in enumerate("xyz")}
+            for name, w in wins.items()
+        }
+        return [early, late, late, late]
+
+    trials = [
+        {"seed": 10 + k, "episode_rewards": [0.0] * 4, "episode_rewards_by_behavior": episodes(k)}
+        for k in (0, 1)
+    ]
+    conv = {"behavior": "mission", "train_config": cfg.to_dict(), "trials": trials}
+    (run / "convergence.json").write_text(json.dumps(conv))
+    picks = assemble_mission(run, tmp_path / "w")
+    assert picks == {name: dict(zip("xyz", w, strict=True)) for name, w in wins.items()}
+    for name, cls in classes.items():
+        shipped = read_checkpoint(tmp_path / "w" / cls.weights_file)["learners"]
+        for i, dof in enumerate("xyz"):
+            source = run / "trials" / f"trial_{wins[name][i]:02d}" / cls.weights_file
+            expected = read_checkpoint(source)["learners"][dof]["network"]
+            for a, b in zip(shipped[dof]["network"], expected, strict=True):
+                assert np.array_equal(a, b), (name, dof)
+            assert "replay" not in shipped[dof]
+    conv["behavior"] = "target-following"
+    (run / "convergence.json").write_text(json.dumps(conv))
+    with pytest.raises(ValueError, match="not a train mission run"):
+        assemble_mission(run, tmp_path / "w2")
