@@ -327,3 +327,30 @@ def test_ship_weights_from_a_mission_run_picks_each_learner_by_its_own_critic(tm
     (run / "convergence.json").write_text(json.dumps(conv))
     with pytest.raises(ValueError, match="not a train mission run"):
         assemble_mission(run, tmp_path / "w2")
+
+
+def test_validation_pick_takes_the_eligible_trial_closest_to_the_reference(tmp_path, capsys):
+    """training/validation_pick.py: the worst ratio to the reference decides; a trial that
+    loses the target or touches the pool is out however well it tracks."""
+    from validation_pick import main as pick_main  # training/validation_pick.py
+
+    def bench(name, visible=1.0, collisions=0, x=0.1, y=0.2, z=0.1, jerk=0.3):
+        s = {"visible_worst_path": visible, "collisions": collisions, "mean_jerk": jerk}
+        s.update(rmse_free_x=x, rmse_free_y=y, rmse_free_z=z)
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps({"summary": {"hybrid": s}}))
+        return str(path)
+
+    ref = bench("ref")
+    trials = [
+        bench("a", x=0.2),  # worst ratio 2.0
+        bench("b", y=0.3, jerk=0.45),  # 1.5: the pick
+        bench("c", visible=0.9, x=0.05),  # out: loses the target
+        bench("d", collisions=3, x=0.05),  # out: touches the pool
+    ]
+    assert pick_main(["--reference", ref, *trials]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"pick: {trials[1]} ")
+    assert pick_main(["--reference", ref, trials[2], trials[3]]) == 1
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SystemExit, match="not a benchmark.json"):
+        pick_main(["--reference", ref, str(tmp_path / "bad.json")])
