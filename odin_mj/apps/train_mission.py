@@ -128,11 +128,12 @@ def path_cycle(mission_path: str) -> list[str]:
         raise ValueError(f"mission path {mission_path!r}: an empty item")
     for item in items:
         if item.startswith(RANDOM_ITEM + ":"):
+            given = item.split(":", 1)[1]
             raise ValueError(
                 f"mission path {mission_path!r}: {item!r} is not a path; for a new generated "
                 f"path every episode give 'random' and its generator seed in --path-seed "
-                f"(e.g. --mission-path random --path-seed {item.split(':', 1)[1] or 7}), as "
-                "odin-mj benchmark takes it"
+                f"(--mission-path random --path-seed {given if given.isdigit() else 'SEED'}), "
+                "as odin-mj benchmark takes it"
             )
     return items
 
