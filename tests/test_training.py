@@ -94,6 +94,29 @@ def test_resume_accepts_the_same_overrides(tmp_path):
     assert first["trials"] == again["trials"]
 
 
+def test_a_run_grows_by_trials_and_episodes_as_if_asked_for_at_first(tmp_path):
+    """Resuming with more trials or episodes continues the run (the result equals a run that
+    asked for them at first); fewer, or any other setting changed, is refused."""
+    from odin_mj.apps.train import train
+
+    def cfg(**kw) -> TrainConfig:
+        return TrainConfig("obstacle-avoidance", "all", iterations=5, **kw)
+
+    grown = tmp_path / "grown"
+    train(cfg(trials=1, episodes=1), grown)
+    result = train(cfg(trials=2, episodes=2), grown)
+    straight = train(cfg(trials=2, episodes=2), tmp_path / "straight")
+    assert result["trials"] == straight["trials"]
+    assert all(len(t["episode_rewards"]) == 2 for t in result["trials"])
+    for shrunk in (
+        cfg(trials=1, episodes=2),
+        cfg(trials=2, episodes=1),
+        cfg(trials=2, episodes=2, seed=1),
+    ):
+        with pytest.raises(ValueError, match="another configuration"):
+            train(shrunk, grown)
+
+
 def _children(pid: int) -> set[int]:
     from pathlib import Path
 

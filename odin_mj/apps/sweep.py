@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from odin_mj.apps.outputs import atomic_write_json, atomic_write_text
-from odin_mj.apps.train import TrainConfig, train
+from odin_mj.apps.train import TrainConfig, resumable, train
 
 if TYPE_CHECKING:
     from odin_mj.apps.backends import TrialBackend
@@ -216,8 +216,8 @@ def plan_sweep(
 
 
 def _same_config(conv: dict, cfg: TrainConfig) -> bool:
-    # As train() compares them: fields added since a run was written take their defaults.
-    return {**TrainConfig().to_dict(), **conv.get("train_config", {})} == cfg.to_dict()
+    # As train() compares them.
+    return resumable(conv.get("train_config", {}), cfg)
 
 
 def _read_conv(path: Path) -> dict | None:

@@ -483,6 +483,23 @@ def _terminate_as_exit():
         signal.signal(signal.SIGTERM, previous)
 
 
+#: TrainConfig fields a run may grow when it is resumed: more trials (each its own seed, as if
+#: the run had asked for them at first) and more episodes (each trial goes on from its last).
+GROWABLE_FIELDS = ("trials", "episodes")
+
+
+def resumable(old_train_config: dict, cfg: TrainConfig) -> bool:
+    """Whether a run written with ``old_train_config`` (its convergence.json's) can be resumed
+    as ``cfg``: the same settings, except that `GROWABLE_FIELDS` may grow. Fields added since
+    the old run was written take their defaults."""
+    old, new = {**TrainConfig().to_dict(), **old_train_config}, cfg.to_dict()
+    if any(new[k] < old[k] for k in GROWABLE_FIELDS):
+        return False
+    return {k: v for k, v in old.items() if k not in GROWABLE_FIELDS} == {
+        k: v for k, v in new.items() if k not in GROWABLE_FIELDS
+    }
+
+
 def train(
     cfg: TrainConfig,
     out: str | Path,
@@ -505,10 +522,11 @@ def train(
     conv_path = out / "convergence.json"
     if conv_path.exists():
         old = json.loads(conv_path.read_text())
-        # Fields added since an old run was written take their defaults.
-        old_cfg = {**TrainConfig().to_dict(), **old.get("train_config", {})}
-        if old_cfg != cfg.to_dict():
-            raise ValueError(f"{out} holds a run with another configuration; choose a new --out")
+        if not resumable(old.get("train_config", {}), cfg):
+            raise ValueError(
+                f"{out} holds a run with another configuration (only --trials and --episodes "
+                "may grow on resume); choose a new --out"
+            )
     result = {
         "behavior": cfg.behavior,
         "dof": cfg.dof,
