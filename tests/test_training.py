@@ -377,3 +377,27 @@ def test_validation_pick_takes_the_eligible_trial_closest_to_the_reference(tmp_p
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(SystemExit, match="not a benchmark.json"):
         pick_main(["--reference", ref, str(tmp_path / "bad.json")])
+
+
+def test_trial_history_reruns_a_trial_bitwise_and_describes_each_episode(tmp_path, capsys):
+    """training/trial_history.py: the rerun, episode by episode, gives the run's own rewards,
+    keeps every episode's checkpoint and describes its networks."""
+    from trial_history import main as history_main  # training/trial_history.py
+
+    from odin_mj.apps.train import train
+
+    cfg = TrainConfig("target-following", "x", trials=2, episodes=2, iterations=8)
+    run = train(cfg, tmp_path / "run")
+    assert (
+        history_main(["--run", str(tmp_path / "run"), "--trial", "1", "--out", str(tmp_path / "h")])
+        == 0
+    )
+    lines = capsys.readouterr().out.splitlines()
+    rewards = [float(line.split()[3]) for line in lines if line.startswith("episode ")]
+    assert rewards == run["trials"][1]["episode_rewards"]
+    described = [json.loads(line.split(" ", 2)[2]) for line in lines if line.startswith("ep0")]
+    assert [d["updates"] for d in described] == sorted(d["updates"] for d in described)
+    assert len(described) == 2 and all(len(d["slope"]) == 2 for d in described)
+    assert sorted(p.name for p in (tmp_path / "h" / "kept").iterdir()) == ["ep01.ckpt", "ep02.ckpt"]
+    with pytest.raises(SystemExit, match="not 5"):
+        history_main(["--run", str(tmp_path / "run"), "--trial", "5", "--out", str(tmp_path / "x")])
