@@ -482,6 +482,27 @@ def test_recycle_slope_renews_a_unit_on_its_plateau_that_recycle_std_keeps() -> 
         NQLConfig.paper(replay_size=10, recycle_slope=0.03)
 
 
+def test_recycle_max_q_spread_holds_recycling_while_q_depends_on_the_action() -> None:
+    """The same dormant unit is renewed while Q's spread over the actions is below the gate
+    and kept when it is above; the gate's config is checked."""
+    base = NQLConfig.paper(replay_size=200, recycle_period=10)
+    probe = _with_dormant_unit(base, 1, unit=0)
+    states = probe._replay.states[probe._replay.newest(base.recycle_samples)]
+    q = probe._q_all(states)
+    spread = float((q.max(axis=1) - q.min(axis=1)).mean())
+    assert spread > 0
+    for gate, renewed in ((spread * 1.01, 1), (spread * 0.99, 0)):
+        learner = _with_dormant_unit(
+            dataclasses.replace(base, recycle_max_q_spread=gate), 1, unit=0
+        )
+        assert learner._recycle() == renewed, gate
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="recycle_max_q_spread"):
+            NQLConfig.paper(replay_size=10, recycle_period=100, recycle_max_q_spread=bad)
+    with pytest.raises(ValueError, match="recycle_max_q_spread needs recycle_period"):
+        NQLConfig.paper(replay_size=10, recycle_max_q_spread=0.04)
+
+
 def test_recycling_leaves_active_units_and_runs_on_its_period() -> None:
     cfg = NQLConfig.paper(replay_size=200, recycle_period=10)
     learner = NeuralQLearner(2, cfg, seed=4)

@@ -253,6 +253,16 @@ class NQLConfig:
     recycle_samples: int = 1000
     """Newest database samples over which ``recycle_period`` measures the units' outputs."""
 
+    recycle_max_q_spread: float = 0.0
+    """Recycle only while Q is nearly flat over the action set: its spread (max minus min over
+    the actions, in Q's units) averaged over the ``recycle_samples`` newest states is below this
+    (0: always, as ReDo). In Table II's 2-unit second layer a unit that barely varies can still
+    carry all of Q's dependence on the action, and renewing it zeroes its outgoing weights: the
+    late collapses of ``sonql-recycle`` (renders/learning/table2-tuning/README.md, "A collapse,
+    episode by episode"). Over the seed-100 checkpoints of rounds 4 and 5 the trial that never
+    learnt ends with a spread of 0.004 and every other between 0.38 and 2.1, hence 0.04 (about
+    their geometric middle)."""
+
     network_per: str = "dof"
     """What one network learns. "dof" (the paper, section V: "each degree of freedom was
     implemented independently"): every DOF of a behavior has its own learner with its own
@@ -313,6 +323,14 @@ class NQLConfig:
             raise ValueError(f"recycle_slope must lie in [0, 1), got {self.recycle_slope}")
         if self.recycle_slope and not self.recycle_period:
             raise ValueError("recycle_slope needs recycle_period > 0 (it is a recycling test)")
+        if self.recycle_max_q_spread < 0 or not np.isfinite(self.recycle_max_q_spread):
+            raise ValueError(
+                f"recycle_max_q_spread must be finite and >= 0, got {self.recycle_max_q_spread}"
+            )
+        if self.recycle_max_q_spread and not self.recycle_period:
+            raise ValueError("recycle_max_q_spread needs recycle_period > 0 (it gates recycling)")
+        if self.recycle_max_q_spread and self.network_per != "dof":
+            raise ValueError("recycle_max_q_spread is for the per-DOF learners (network_per 'dof')")
         if self.recycle_period and not self.replay_size:
             raise ValueError("recycle_period needs a replay database (replay_size > 0)")
         if self.replay_priority < 0:
@@ -601,6 +619,11 @@ class NeuralQLearner:
         x = self._recycle_inputs()
         if len(x) == 0:
             return 0
+        if cfg.recycle_max_q_spread:
+            states = self._replay.states[self._replay.newest(cfg.recycle_samples)]
+            q = self._q_all(states)
+            if float((q.max(axis=1) - q.min(axis=1)).mean()) >= cfg.recycle_max_q_spread:
+                return 0
         acts = self._net.forward(self._params, x)
         logistic = self._net.logistic
         ranges = init_ranges(cfg)
