@@ -261,7 +261,8 @@ class NQLConfig:
     late collapses of ``sonql-recycle`` (renders/learning/table2-tuning/README.md, "A collapse,
     episode by episode"). Over the seed-100 checkpoints of rounds 4 and 5 the trial that never
     learnt ends with a spread of 0.004 and every other between 0.38 and 2.1, hence 0.04 (about
-    their geometric middle)."""
+    their geometric middle). On seed 100 with ``sonql-recycle``: 3 of the first 4 trials >= 900
+    from episode 5, the fourth learning late (round 5): not kept in any preset."""
 
     network_per: str = "dof"
     """What one network learns. "dof" (the paper, section V: "each degree of freedom was
