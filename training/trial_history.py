@@ -8,8 +8,8 @@ trial that collapses (docs/results.md, "Table II's network").
 The run's settings come from its convergence.json (``train_config``), so the rerun is the
 trial itself, bitwise (its rewards are printed beside the run's). Per checkpoint and DOF,
 over the newest ``--samples`` database samples: updates and recycled units so far, each
-hidden layer's mean slope (the logistic's derivative over its largest, 1/4) and relative
-output deviation per unit, the mean spread of Q over the action set, the share of states
+hidden layer's mean slope and relative output deviation per unit, the mean spread of Q over
+the action set (``NeuralQLearner.unit_statistics``, what recycling tests), the share of states
 whose greedy action is an end of the action set, and the output layer's |weights|.
 ``--diagnose-only`` skips the rerun and reads ``OUT/kept/ep*.ckpt``.
 """
@@ -51,22 +51,18 @@ def rerun(run: Path, trial: int, out: Path) -> list[Path]:
 
 
 def describe(learner: NeuralQLearner, samples: int) -> dict:
+    try:
+        stats = learner.unit_statistics(samples)
+    except ValueError as exc:
+        raise SystemExit(f"the checkpoint has no replay database to look at ({exc})") from None
     rp = learner._replay
-    if rp is None or rp.count == 0:
-        raise SystemExit("the checkpoint has no replay database to look at")
-    idx = rp.newest(samples)
-    acts = learner._net.forward(
-        learner._params, learner._network_rows(rp.states[idx], rp.actions[idx])
-    )
-    hidden = acts[1:-1]
-    q = np.array([learner.q_values(s) for s in rp.states[idx]])
-    greedy = learner.actions[q.argmax(axis=1)]
+    greedy = learner.actions[learner._q_all(rp.states[rp.newest(samples)]).argmax(axis=1)]
     return {
         "updates": learner.n_updates,
         "recycled": learner.n_recycled,
-        "slope": [np.round((h * (1 - h)).mean(axis=0) / 0.25, 3).tolist() for h in hidden],
-        "deviation": [np.round(h.std(axis=0) / 0.5, 3).tolist() for h in hidden],
-        "q_spread": round(float((q.max(axis=1) - q.min(axis=1)).mean()), 3),
+        "slope": [np.round(x, 3).tolist() for x in stats["slope"]],
+        "deviation": [np.round(x, 3).tolist() for x in stats["deviation"]],
+        "q_spread": round(stats["q_spread"], 3),
         "greedy_at_an_end": round(float(np.isin(greedy, learner.actions[[0, -1]]).mean()), 2),
         "output_weights": np.round(np.abs(learner._params[-2]).ravel(), 2).tolist(),
     }

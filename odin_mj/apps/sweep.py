@@ -215,11 +215,6 @@ def plan_sweep(
     return SweepPlan(base, tuple(axes), fixed, tuple(cells))
 
 
-def _same_config(conv: dict, cfg: TrainConfig) -> bool:
-    # As train() compares them.
-    return resumable(conv.get("train_config", {}), cfg)
-
-
 def _read_conv(path: Path) -> dict | None:
     try:
         return json.loads(path.read_text())
@@ -230,7 +225,7 @@ def _read_conv(path: Path) -> dict | None:
 def _finished_run(cell: Cell, folder: Path) -> dict | None:
     """The cell's convergence.json if it holds all its trials and episodes, else None."""
     conv = _read_conv(folder / "convergence.json")
-    if conv is None or not _same_config(conv, cell.cfg):
+    if conv is None or not resumable(conv.get("train_config", {}), cell.cfg):
         return None
     trials = conv.get("trials", [])
     if len(trials) < cell.cfg.trials or "wall_time_s" not in conv:
@@ -352,7 +347,7 @@ def run_sweep(
     # A folder holding another configuration's run would stop the sweep half-way: check now.
     for cell in plan.cells:
         conv = _read_conv(out / cell.name / "convergence.json")
-        if conv is not None and not _same_config(conv, cell.cfg):
+        if conv is not None and not resumable(conv.get("train_config", {}), cell.cfg):
             raise ValueError(
                 f"{out / cell.name} holds a run with another configuration; choose a new --out"
             )

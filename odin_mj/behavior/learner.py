@@ -614,31 +614,58 @@ class NeuralQLearner:
         """Database samples (scaled states, applied actions) -> the network's input rows."""
         return np.column_stack([states, actions])
 
+    def _deviation_and_slope(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per unit of a hidden layer's outputs `h` (samples x units): the output's standard
+        deviation and the activation's mean derivative, each relative to its largest (the
+        logistic's range 1 and slope 1/4 over 0.5 and 0.25; tanh's 1 and 1)."""
+        if self._net.logistic:
+            return h.std(axis=0) / 0.5, (h * (1.0 - h)).mean(axis=0) / 0.25
+        return h.std(axis=0), (1.0 - h**2).mean(axis=0)
+
+    def q_spread(self, states: np.ndarray) -> float:
+        """Mean over scaled `states` (B, n_state) of Q's spread over the action set (max minus
+        min, in Q's units): how much Q depends on the action there."""
+        q = self._q_all(states)
+        return float((q.max(axis=1) - q.min(axis=1)).mean())
+
+    def unit_statistics(self, samples: int | None = None) -> dict[str, Any]:
+        """What recycling tests, over the `samples` (default ``recycle_samples``) newest
+        database samples: each hidden layer's units' relative ``deviation`` and ``slope``
+        (``_deviation_and_slope``) and Q's ``q_spread`` over the actions at their states."""
+        rp = self._replay
+        if rp is None or rp.count == 0:
+            raise ValueError("no database samples to measure the units over")
+        idx = rp.newest(self.config.recycle_samples if samples is None else samples)
+        acts = self._net.forward(self._params, self._network_rows(rp.states[idx], rp.actions[idx]))
+        stats = [self._deviation_and_slope(h) for h in acts[1 : len(self.config.hidden) + 1]]
+        return {
+            "deviation": [d for d, _ in stats],
+            "slope": [s for _, s in stats],
+            "q_spread": self.q_spread(rp.states[idx]),
+        }
+
     def _recycle(self) -> int:
         """Recycle the dormant hidden units (``NQLConfig.recycle_period``); returns how many."""
         cfg = self.config
+        if cfg.recycle_max_q_spread:  # Q depends on the action: keep every unit (the docstring)
+            rp = self._replay
+            if rp.count and self.q_spread(rp.states[rp.newest(cfg.recycle_samples)]) >= (
+                cfg.recycle_max_q_spread
+            ):
+                return 0
         x = self._recycle_inputs()
         if len(x) == 0:
             return 0
-        if cfg.recycle_max_q_spread:
-            states = self._replay.states[self._replay.newest(cfg.recycle_samples)]
-            q = self._q_all(states)
-            if float((q.max(axis=1) - q.min(axis=1)).mean()) >= cfg.recycle_max_q_spread:
-                return 0
         acts = self._net.forward(self._params, x)
-        logistic = self._net.logistic
         ranges = init_ranges(cfg)
         recycled = 0
         fresh_flat = np.zeros_like(self._flat)  # marks the recycled parameters
         fresh = self._net.views(fresh_flat)
         for layer in range(len(cfg.hidden)):
             h = acts[layer + 1]
-            deviation = h.std(axis=0) / (0.5 if logistic else 1.0)
+            deviation, slope = self._deviation_and_slope(h)
             dormant = deviation < cfg.recycle_std
             if cfg.recycle_slope:
-                slope = (
-                    (h * (1.0 - h)).mean(axis=0) / 0.25 if logistic else (1.0 - h**2).mean(axis=0)
-                )
                 dormant |= slope < cfg.recycle_slope
             dead = np.flatnonzero(dormant)
             if not len(dead):
