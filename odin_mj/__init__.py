@@ -13,6 +13,13 @@ _os.environ.setdefault("PYOPENGL_PLATFORM", _os.environ["MUJOCO_GL"])
 # the threads only contend; a 640x360 video frame costs 9.4 ms instead of 8.0 ms. The pixels
 # are the same (tests/test_render.py). GPU drivers ignore it; set LP_NUM_THREADS to override.
 _os.environ.setdefault("LP_NUM_THREADS", "0")
+# OpenCV's detector runs in the calling thread too. By default OpenCV keeps a worker thread per
+# core, which on the 160x120 frame only contends with the other training process: with it, a
+# training process used 10 % more CPU than wall time and ran 10-15 % fewer iterations per CPU
+# second (docs/results.md, "Soak, memory, speed"). The detections are the same
+# (tests/test_render.py). It acts when odin_mj is imported before cv2; set OPENCV_FOR_THREADS_NUM
+# to override.
+_os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
 
 __version__ = "0.1.0"
 

@@ -86,3 +86,56 @@ def test_setpoint_nan_or_inf_is_refused_and_out_of_range_is_clamped():
 def test_controller_config_round_trips_to_dict():
     config = ControllerConfig()
     assert ControllerConfig(**config.to_dict()) == config
+
+
+def _vectorised_adaptive_law(config: ControllerConfig, samples):
+    """The adaptive law of odin_mj.sim.control's docstring written with numpy arrays, as the
+    controller computed it before its per-call work moved to plain floats: the oracle that the
+    float version gives the same numbers, bit for bit."""
+    import mujoco
+
+    dt = 1.0 / config.rate_hz
+    theta, prev_ref, v_ref = np.zeros((6, 4)), np.zeros(6), np.zeros(3)
+    k = np.array([config.k_s_linear] * 3 + [config.k_s_angular] * 3)
+    gamma = np.array([config.gamma_linear] * 3 + [config.gamma_angular] * 3)
+    gain = 1.0 - np.exp(-dt / config.reference_tau_s)
+    h = config.heading_world
+    desired = np.array([np.cos(h / 2), 0, 0, np.sin(h / 2)])
+    phi, att, out = np.ones((6, 4)), np.empty(3), []
+    for setpoint, state in samples:
+        sp = np.clip(setpoint, -config.max_speed_mps, config.max_speed_mps)
+        mujoco.mju_subQuat(att, desired, state.orientation_world)
+        v_ref += (sp - v_ref) * gain
+        ref = np.concatenate([v_ref, config.lambda_attitude * att])
+        vel = np.concatenate([state.velocity_body, state.angular_velocity_body])
+        s = ref - vel
+        phi[:, 0] = (ref - prev_ref) / dt
+        phi[:, 1] = ref
+        phi[:, 2] = vel * np.abs(vel)
+        prev_ref = ref
+        out.append(k * s + (phi * theta).sum(axis=1))
+        theta += dt * (gamma * phi * s[:, None] - config.sigma * theta)
+    return np.array(out), theta
+
+
+def test_the_adaptive_controller_computes_its_law_bit_for_bit():
+    rng = np.random.default_rng(5)
+    samples = []
+    for _ in range(400):
+        quat = np.array([np.cos(0.8), 0.0, 0.0, np.sin(0.8)]) + rng.normal(0, 0.05, 4)
+        state = VehicleState(
+            rng.normal(0, 0.2, 3), rng.normal(0, 0.1, 3), quat / np.linalg.norm(quat)
+        )
+        # Set-points inside and beyond the clamp, held for a few calls as the vehicle holds them.
+        samples.append((rng.uniform(-0.5, 0.5, 3) if rng.random() < 0.2 else None, state))
+    held = np.zeros(3)
+    for i, (sp, state) in enumerate(samples):
+        held = held if sp is None else sp
+        samples[i] = (held, state)
+    config = ControllerConfig()
+    controller = make_controller("adaptive", config)
+    got = np.array([controller.wrench(sp, state) for sp, state in samples])
+    want, theta = _vectorised_adaptive_law(config, samples)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(controller.estimates, theta)
+    assert np.abs(theta).max() > 0.1, "the estimates must have moved"

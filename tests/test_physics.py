@@ -195,6 +195,29 @@ def test_thrusters_are_asymmetric_in_the_mjcf_and_dead_banded_in_the_physics_lay
     )
 
 
+def test_the_dead_band_is_sign_c_times_max_abs_c_minus_d_bit_for_bit():
+    """The physics layer applies the dead band to plain floats each controller period; it must
+    give what the vectorised formula gives, signed zeros included."""
+    from odin_mj.sim.physics import thruster_dead_band
+
+    d = params.THRUST_DEAD_BAND
+    rng = np.random.default_rng(2)
+    c = np.concatenate(
+        [rng.normal(0, 3, 5000), [0.0, -0.0, d, -d, np.nextafter(d, 1), -np.nextafter(d, 1)]]
+    )
+    want = np.sign(c) * np.maximum(np.abs(c) - d, 0.0)
+    got = thruster_dead_band(c)
+    np.testing.assert_array_equal(got, want)
+    assert (np.signbit(got) == np.signbit(want)).all()
+    assert thruster_dead_band(c.reshape(2, -1)).shape == (2, c.size // 2)
+    physics = OdinPhysics.from_pool()
+    for row in c[: 8 * 600].reshape(-1, 8):
+        physics.set_thrust(row.tolist())  # a list, as the low-level loop passes it
+        np.testing.assert_array_equal(
+            physics.data.ctrl[physics._actuators], np.sign(row) * np.maximum(np.abs(row) - d, 0)
+        )
+
+
 def _delivered(allocator, u):
     """The wrench the thrusters deliver for commands u: dead band, then saturation."""
     from odin_mj.sim.physics import thruster_dead_band

@@ -1,8 +1,9 @@
-"""The off-screen renderer's output does not depend on how Mesa's CPU rasteriser is threaded.
+"""The off-screen renderer's output and the detector's do not depend on how Mesa's CPU
+rasteriser and OpenCV are threaded, and the onboard camera's frame not on the vehicle's geoms.
 
-odin_mj sets LP_NUM_THREADS=0 (draw in the calling thread) by default, because it is faster for
-the onboard camera (odin_mj/__init__.py). Each case renders in a fresh process, since Mesa
-reads the variable once, when the EGL display is created."""
+odin_mj sets LP_NUM_THREADS=0 and OPENCV_FOR_THREADS_NUM=1 (work in the calling thread) by
+default, because it is faster for the onboard camera and its detector (odin_mj/__init__.py).
+Each case runs in a fresh process, since Mesa and OpenCV read the variables once."""
 
 import json
 import os
@@ -55,10 +56,93 @@ def test_frames_are_identical_with_and_without_rasteriser_threads():
 
 
 def test_the_package_default_is_single_threaded_unless_the_user_chose():
-    code = "import os, odin_mj; print(os.environ['LP_NUM_THREADS'])"
-    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    code = "import os, odin_mj, cv2; print(os.environ['LP_NUM_THREADS'], cv2.getNumThreads())"
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("LP_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+    }
     run = lambda e: subprocess.run(  # noqa: E731
         [sys.executable, "-c", code], capture_output=True, text=True, env=e, check=True
     ).stdout.strip()
-    assert run(env) == "0"
-    assert run({**env, "LP_NUM_THREADS": "3"}) == "3"
+    assert run(env) == "0 1"
+    assert run({**env, "LP_NUM_THREADS": "3", "OPENCV_FOR_THREADS_NUM": "2"}) == "3 2"
+
+
+DETECT_CHILD = r"""
+import json
+import numpy as np
+from odin_mj.perception.pipeline import Perception
+from odin_mj.sim.physics import OdinPhysics
+
+physics = OdinPhysics.from_pool()
+d = physics.data
+perception = Perception(physics)  # the onboard camera and the detector, as the tasks use them
+rng = np.random.default_rng(11)
+out = []
+for k in range(30):
+    d.qpos[:3] = [rng.uniform(-6, 6), rng.uniform(-8, 8), rng.uniform(-7, -1)]
+    yaw = rng.uniform(-np.pi, np.pi)
+    d.qpos[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    ahead = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    # From touching the lens (blob cut by the border) to 5 m away, off the axis too.
+    d.mocap_pos[0] = d.qpos[:3] + ahead * rng.uniform(0.4, 5.0) + rng.normal(0, 0.4, 3)
+    physics.forward()
+    found = perception.detector.detect(perception.render())
+    out.append(None if found is None else
+               [found.position_body.tolist(), found.pixel_area, found.touches_border])
+print(json.dumps(out))
+"""
+
+
+def test_detections_are_identical_with_and_without_opencv_threads():
+    runs = {}
+    for threads in ("1", "2"):
+        env = {**os.environ, "OPENCV_FOR_THREADS_NUM": threads}
+        done = subprocess.run(
+            [sys.executable, "-c", DETECT_CHILD], capture_output=True, text=True, env=env
+        )
+        if done.returncode != 0:
+            pytest.fail(f"detect child failed: {done.stderr[-2000:]}")
+        runs[threads] = json.loads(done.stdout.strip().splitlines()[-1])
+    assert runs["1"] == runs["2"]
+    found = [r for r in runs["1"] if r is not None]
+    assert len(found) >= 15, "the target must be found in most frames"
+    assert any(r[2] for r in found), "and cut by the border in some (the outline fit)"
+
+
+def test_the_onboard_camera_sees_the_same_frame_without_the_vehicle_geoms():
+    """`onboard_camera` leaves out geom group `VEHICLE_GEOM_GROUP` to save a third of the frame;
+    it must not change a pixel: the vehicle's geoms move with the camera and stay out of its
+    view. Random poses anywhere in the pool, the target ahead in half of them."""
+    import mujoco
+    import numpy as np
+
+    from odin_mj.sim import names
+    from odin_mj.sim.physics import OdinPhysics
+    from odin_mj.sim.render import CameraRenderer, onboard_camera
+
+    physics = OdinPhysics.from_pool()
+    model, d = physics.model.ptr, physics.data
+    # The group holds exactly the vehicle's geoms (so hiding it hides nothing of the pool).
+    odin = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.VEHICLE_BODY)
+    drawn = [g for g in range(model.ngeom) if model.geom_group[g] <= 2]
+    own = {g for g in drawn if model.geom_bodyid[g] == odin}
+    assert len(own) >= 10
+    assert {g for g in drawn if model.geom_group[g] == names.VEHICLE_GEOM_GROUP} == own
+    lean, full = onboard_camera(physics), CameraRenderer(physics, names.FRONT_CAMERA)
+    rng = np.random.default_rng(7)
+    seen = 0
+    for k in range(40):
+        d.qpos[:3] = rng.uniform([-7.0, -9.0, -7.5], [7.0, 9.0, -0.4])
+        quat = rng.normal(size=4)
+        d.qpos[3:7] = quat / np.linalg.norm(quat)
+        physics.forward()
+        if k % 2 == 0:
+            ahead = physics.rotation_world()[:, 0]
+            d.mocap_pos[0] = d.qpos[:3] + ahead * rng.uniform(0.5, 4.0) + rng.normal(0, 0.3, 3)
+            physics.forward()
+        frame = lean.render()
+        np.testing.assert_array_equal(frame, full.render())
+        seen += int(((frame[..., 0] > 150) & (frame[..., 1] < 80)).sum() > 20)
+    assert seen >= 10, "the target must be in many of the frames"
+    lean.close()
+    full.close()

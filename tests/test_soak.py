@@ -141,6 +141,10 @@ def test_interrupted_mission_leaves_no_finished_outputs(tmp_path, sig, video):
     proc = subprocess.Popen(
         cmd + ([] if video else ["--no-video"]),
         cwd=REPO,
+        # A shell without job control starts background jobs with SIGINT ignored, and Python
+        # then installs no KeyboardInterrupt handler: give the child the SIGINT of a terminal's
+        # foreground job, as a user's Ctrl-C would find it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},

@@ -85,24 +85,30 @@ def bench_controller(n_calls: int = 2000) -> dict:
 
 
 def bench_camera(width: int = 160, height: int = 120, n_frames: int = 200) -> dict:
-    """Frames per second of the onboard camera at the training resolution."""
-    from odin_mj.sim.render import CameraRenderer
+    """Frames per second of the onboard camera at the training resolution, and the cost of the
+    same frame with the vehicle's own geoms drawn (which the onboard camera leaves out)."""
+    from odin_mj.sim.render import CameraRenderer, onboard_camera
 
     physics = OdinPhysics.from_pool()
-    camera = CameraRenderer(physics, names.FRONT_CAMERA, width, height)
-    camera.render()
-
-    def frames() -> None:
-        for _ in range(n_frames):
-            camera.render()
-
-    t = _best_of(frames, 3) / n_frames
-    camera.close()
-    return {
-        "camera_resolution": f"{width}x{height}",
-        "camera_ms_per_frame": 1e3 * t,
-        "camera_fps": 1.0 / t,
+    out = {"camera_resolution": f"{width}x{height}"}
+    cameras = {
+        "camera": onboard_camera(physics, width, height),
+        "camera_all_geoms": CameraRenderer(physics, names.FRONT_CAMERA, width, height),
     }
+    for key, camera in cameras.items():
+        camera.render()
+
+        def frames(camera=camera) -> None:  # noqa: ANN001
+            for _ in range(n_frames):
+                camera.render()
+
+        out[f"{key}_ms_per_frame"] = 1e3 * _best_of(frames, 3) / n_frames
+        camera.close()
+    out["camera_fps"] = 1e3 / out["camera_ms_per_frame"]
+    out["camera_all_geoms_cost_ratio"] = (
+        out["camera_all_geoms_ms_per_frame"] / out["camera_ms_per_frame"]
+    )
+    return out
 
 
 #: Measurements run by `odin-mj bench`, in order; later layers add theirs.

@@ -60,10 +60,10 @@ def run_rollout(
     out = prepare_output_dir(out_dir)  # before the run: an unwritable folder ends it now
     frame_every = max(1, int(round(1.0 / (fps * vehicle.control_period_s))))
     if video:
-        from odin_mj.sim.render import CameraRenderer, Mp4Writer, inset, put_text
+        from odin_mj.sim.render import CameraRenderer, Mp4Writer, inset, onboard_camera, put_text
 
         chase = CameraRenderer(physics, names.CHASE_CAMERA, *size)
-        onboard = CameraRenderer(physics, names.FRONT_CAMERA, 160, 120)
+        onboard = onboard_camera(physics, 160, 120)
         # Frames go to the encoder as they are rendered; the partial file goes on failure.
         mp4 = Mp4Writer(out / "rollout.mp4", fps=1.0 / (frame_every * vehicle.control_period_s))
     log = {"t": [], "command": [], "velocity": [], "euler_deg": []}

@@ -171,11 +171,9 @@ class Perception:
         self._rng = rng
         self._camera = None
         if not config.ground_truth:
-            from odin_mj.sim.render import CameraRenderer
+            from odin_mj.sim.render import onboard_camera
 
-            self._camera = CameraRenderer(
-                physics, names.FRONT_CAMERA, config.camera_width, config.camera_height
-            )
+            self._camera = onboard_camera(physics, config.camera_width, config.camera_height)
         #: Set True to drop the target from the camera (fault injection: target lost).
         self.target_hidden = False
 

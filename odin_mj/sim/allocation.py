@@ -192,6 +192,10 @@ class ThrustAllocator:
     def thrusts(self, wrench: np.ndarray) -> np.ndarray:
         """Thrusts (N) that deliver `wrench` (body frame) within the limits, scaled at
         saturation (steps 1 and 2 of the class docstring); `last_scale` is the scale."""
+        return np.array(self._thrust_values(wrench))
+
+    def _thrust_values(self, wrench: np.ndarray) -> list[float]:
+        """`thrusts` as eight Python floats."""
         wrench = np.asarray(wrench, dtype=float)
         if wrench.shape != (6,) or not np.isfinite(wrench).all():
             raise ValueError(f"wrench must be 6 finite values, got {wrench!r}")
@@ -199,7 +203,7 @@ class ThrustAllocator:
         lower, upper = self._lower_list, self._upper_list
         if all(lo <= x <= hi for x, lo, hi in zip(u0, lower, upper, strict=True)):
             self.last_scale = 1.0  # within every limit as it is: lam = 0, minimum norm
-            return np.array(u0)
+            return u0
         s = self._max_scale(u0)
         self.last_scale = s
         t = [s * x for x in u0]
@@ -212,15 +216,22 @@ class ThrustAllocator:
             lam = 0.5 * (lam_lo + lam_hi) if lam_lo > lam_hi else min(max(0.0, lam_lo), lam_hi)
             for i, ni in zip(idx, n, strict=True):
                 t[i] += lam * ni
-        return np.array(t)
+        return t
 
     def allocate(self, wrench: np.ndarray) -> np.ndarray:
         """Thruster commands (N) that deliver `wrench` (body frame), scaled at saturation:
         `thrusts` with the dead band inverted (t + sign(t) d)."""
-        t = self.thrusts(wrench)
+        return np.array(self.command_values(wrench))
+
+    def command_values(self, wrench: np.ndarray) -> list[float]:
+        """`allocate` as eight Python floats (what the low-level loop hands the physics each
+        controller period, without building arrays in between)."""
         d = self.dead_band
         # No command for a thrust that is zero but for rounding.
-        return np.array([x + d if x > 1e-12 else x - d if x < -1e-12 else 0.0 for x in t])
+        return [
+            x + d if x > 1e-12 else x - d if x < -1e-12 else 0.0
+            for x in self._thrust_values(wrench)
+        ]
 
     def wrench(self, thrust: np.ndarray) -> np.ndarray:
         """Body wrench that `thrust` (N, delivered thrusts, not commands) produces through

@@ -19,12 +19,13 @@ Two controllers share one interface:
 - `PIDVelocityController`: the baseline, PI on each velocity with a clamped integral and PD on
   attitude.
 
-Both are pure numpy: they see a `VehicleState` and return a wrench, so they run without MuJoCo.
+Both see a `VehicleState` and return a wrench, so they run without a simulation.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -62,12 +63,19 @@ def checked_setpoint(setpoint: np.ndarray, max_speed: float = MAX_SPEED_MPS) -> 
     The clamp is per axis, to ODIN's maximum velocity; it is documented behaviour, not an error,
     because a coordinator may legitimately ask for full speed on several axes.
     """
+    return np.array(checked_setpoint_values(setpoint, max_speed))
+
+
+def checked_setpoint_values(setpoint: np.ndarray, max_speed: float = MAX_SPEED_MPS) -> list[float]:
+    """`checked_setpoint` as three Python floats (the controllers' per-tick form: a third of
+    the cost of numpy's clip on three values, and the same numbers)."""
     setpoint = np.asarray(setpoint, dtype=float)
     if setpoint.shape != (3,):
         raise ValueError(f"a velocity set-point is 3 values (u, v, w), got shape {setpoint.shape}")
-    if not np.isfinite(setpoint).all():
+    values = setpoint.tolist()
+    if not all(map(math.isfinite, values)):
         raise ValueError(f"velocity set-point must be finite, got {setpoint}")
-    return np.clip(setpoint, -max_speed, max_speed)
+    return [min(max(v, -max_speed), max_speed) for v in values]
 
 
 def attitude_error_body(orientation: np.ndarray, heading: float) -> np.ndarray:
@@ -152,44 +160,52 @@ class AdaptiveVelocityController(VelocityController):
 
     def reset(self) -> None:
         c = self.config
-        self._theta = np.zeros((6, 4))  # per axis: inertia, linear, quadratic, bias
-        self._prev_ref = np.zeros(6)
-        self._v_ref = np.zeros(3)
-        # Constants and work arrays, built once: this runs 20 times a simulated second.
-        self._k = np.array([c.k_s_linear] * 3 + [c.k_s_angular] * 3)
-        self._gamma = np.array([c.gamma_linear] * 3 + [c.gamma_angular] * 3)
-        self._ref_gain = 1.0 - np.exp(-self.dt / c.reference_tau_s)
+        # Per axis (surge, sway, heave, roll, pitch, yaw): inertia, linear, quadratic, bias.
+        self._theta = [[0.0] * 4 for _ in range(6)]
+        self._prev_ref = [0.0] * 6
+        self._v_ref = [0.0] * 3
+        # Constants, built once: this runs 20 times a simulated second. The per-call work is on
+        # these 6 x 4 numbers in plain Python floats, about three times as fast as numpy on
+        # arrays this small; each value is computed by the same operations in the same order
+        # as the vectorised law in the module docstring (tests/test_control.py compares them).
+        self._k = [c.k_s_linear] * 3 + [c.k_s_angular] * 3
+        self._gamma = [list(c.gamma_linear)] * 3 + [list(c.gamma_angular)] * 3
+        self._ref_gain = float(1.0 - np.exp(-self.dt / c.reference_tau_s))
         self._desired = np.array([np.cos(c.heading_world / 2), 0, 0, np.sin(c.heading_world / 2)])
-        self._phi = np.ones((6, 4))
         self._att = np.empty(3)
 
     @property
     def estimates(self) -> np.ndarray:
         """Current estimates per axis (6x4): inertia, linear drag, quadratic drag, bias."""
-        return self._theta.copy()
+        return np.array(self._theta)
 
     def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
         c = self.config
-        sp = checked_setpoint(setpoint_body, c.max_speed_mps)
+        sp = checked_setpoint_values(setpoint_body, c.max_speed_mps)
         mujoco.mju_subQuat(self._att, self._desired, np.asarray(state.orientation_world, float))
         # A first-order reference model smooths set-point steps, so the inertia term sees a
         # bounded reference acceleration instead of a one-tick spike.
-        self._v_ref += (sp - self._v_ref) * self._ref_gain
-        ref = np.empty(6)
-        ref[:3] = self._v_ref
-        ref[3:] = c.lambda_attitude * self._att  # reference velocities
-        vel = np.empty(6)
-        vel[:3] = state.velocity_body
-        vel[3:] = state.angular_velocity_body
-        s = ref - vel
-        phi = self._phi  # columns: reference rate, reference, v|v|, 1
-        phi[:, 0] = (ref - self._prev_ref) / self.dt
-        phi[:, 1] = ref
-        phi[:, 2] = vel * np.abs(vel)
+        gain, v_ref = self._ref_gain, self._v_ref
+        for i in range(3):
+            v_ref[i] += (sp[i] - v_ref[i]) * gain
+        lam = c.lambda_attitude
+        ref = v_ref + [lam * a for a in self._att.tolist()]  # reference velocities
+        vel = state.velocity_body.tolist() + state.angular_velocity_body.tolist()
+        dt, sigma = self.dt, c.sigma
+        tau = [0.0] * 6
+        for i, (r, v, r0, k, gamma, theta) in enumerate(
+            zip(ref, vel, self._prev_ref, self._k, self._gamma, self._theta, strict=True)
+        ):
+            s = r - v
+            # The regressor: reference rate, reference, v|v|, 1.
+            phi = ((r - r0) / dt, r, v * abs(v), 1.0)
+            tau[i] = k * s + (
+                ((phi[0] * theta[0] + phi[1] * theta[1]) + phi[2] * theta[2]) + phi[3] * theta[3]
+            )
+            for j in range(4):
+                theta[j] += dt * (gamma[j] * phi[j] * s - sigma * theta[j])
         self._prev_ref = ref
-        tau = self._k * s + (phi * self._theta).sum(axis=1)
-        self._theta += self.dt * (self._gamma * phi * s[:, None] - c.sigma * self._theta)
-        return tau
+        return np.array(tau)
 
 
 CONTROLLERS = {"adaptive": AdaptiveVelocityController, "pid": PIDVelocityController}

@@ -53,5 +53,10 @@ FRONT_CAMERA = "front_camera"
 CHASE_CAMERA = "chase_camera"
 OVERVIEW_CAMERA = "overview_camera"
 
+# Geom groups (models/README.md). The vehicle's geoms are all in one group, which the onboard
+# camera does not draw (sim/render.py's `onboard_camera`); group 5 holds the surface's echo plane,
+# which no camera draws.
+VEHICLE_GEOM_GROUP = 2
+
 # Keyframes.
 NEUTRAL_KEY = "neutral"

@@ -8,6 +8,7 @@ accessors then read MuJoCo's arrays directly (named indexing costs microseconds 
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -34,9 +35,20 @@ def thruster_dead_band(
 ) -> np.ndarray:
     """The thrust (N) the thrusters deliver for a command (N), before saturation and lag: none
     while |command| <= dead_band (the motor does not turn), command - sign(command) dead_band
-    beyond (the thrust curve starts from zero at the dead band's edge)."""
+    beyond (the thrust curve starts from zero at the dead band's edge). Any shape."""
     command = np.asarray(command, dtype=float)
-    return np.sign(command) * np.maximum(np.abs(command) - dead_band, 0.0)
+    values = [_dead_band(c, dead_band) for c in command.ravel().tolist()]
+    return np.array(values).reshape(command.shape)
+
+
+def _dead_band(c: float, d: float) -> float:
+    """`thruster_dead_band` of one command: sign(c) max(|c| - d, 0), operation for operation,
+    signed zeros included (a zero command gives +0, a NaN stays NaN)."""
+    if c > 0.0:
+        return max(c - d, 0.0)
+    if c < 0.0:
+        return -max(-c - d, 0.0)
+    return 0.0 if c == 0.0 else c
 
 
 def submerged_fraction(centre_z: float, radius: float, surface_z: float = WATER_SURFACE_Z) -> float:
@@ -306,10 +318,14 @@ class OdinPhysics(dm_mujoco.Physics):
         MuJoCo clamps the thrust to the ctrlrange (the saturation: 9 N forward, 7 N reverse)
         and lags it (tau = 0.1 s). `ThrustAllocator.allocate` returns such commands.
         """
-        command = np.asarray(command, dtype=float)
-        if command.shape != (names.N_THRUSTERS,) or not np.isfinite(command).all():
+        values = np.asarray(command, dtype=float)
+        if values.shape != (names.N_THRUSTERS,):
             raise ValueError(f"thrust must be 8 finite values in newtons, got {command!r}")
-        self.data.ctrl[self._actuators] = thruster_dead_band(command)
+        values = values.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"thrust must be 8 finite values in newtons, got {command!r}")
+        d = params.THRUST_DEAD_BAND
+        self.data.ctrl[self._actuators] = [_dead_band(c, d) for c in values]
 
     def thruster_forces(self) -> np.ndarray:
         """Thrust each thruster delivers now (N), after its first-order lag and any failure."""

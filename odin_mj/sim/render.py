@@ -2,8 +2,9 @@
 
 `CameraRenderer` wraps `mujoco.Renderer` on an `OdinPhysics` (dm_control's `physics.render`
 costs ~3 ms more a frame here). Sonar rays and site markers are hidden: they are sensors, not
-scenery. Videos go through mediapy with the ffmpeg binary shipped by imageio-ffmpeg, so no
-system ffmpeg is needed.
+scenery. `onboard_camera` is the vehicle's own camera, which does not draw the vehicle's geoms
+(none of them reaches into its view, and they cost a third of its frame). Videos go through
+mediapy with the ffmpeg binary shipped by imageio-ffmpeg, so no system ffmpeg is needed.
 """
 
 from __future__ import annotations
@@ -18,19 +19,33 @@ import cv2
 import mujoco
 import numpy as np
 
+from odin_mj.sim import names
 
-def scene_option() -> mujoco.MjvOption:
-    """Visual options for every camera: no rangefinder rays, no sites."""
+
+def scene_option(hidden_geom_groups: Iterable[int] = ()) -> mujoco.MjvOption:
+    """Visual options for every camera: no rangefinder rays, no sites, and none of the geoms of
+    `hidden_geom_groups`."""
     option = mujoco.MjvOption()
     option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False
     option.sitegroup[:] = 0
+    for group in hidden_geom_groups:
+        if not 0 <= group < len(option.geomgroup):
+            raise ValueError(f"geom groups are 0-{len(option.geomgroup) - 1}, got {group}")
+        option.geomgroup[group] = 0
     return option
 
 
 class CameraRenderer:
     """Renders one named camera of a physics at a fixed resolution (RGB uint8, H x W x 3)."""
 
-    def __init__(self, physics, camera: str, width: int = 160, height: int = 120) -> None:  # noqa: ANN001
+    def __init__(  # noqa: D107
+        self,
+        physics,  # noqa: ANN001
+        camera: str,
+        width: int = 160,
+        height: int = 120,
+        hidden_geom_groups: Iterable[int] = (),
+    ) -> None:
         if width <= 0 or height <= 0:
             raise ValueError(f"resolution must be positive, got {width}x{height}")
         model = physics.model.ptr
@@ -43,7 +58,7 @@ class CameraRenderer:
         self.camera = camera
         self.width, self.height = width, height
         self._renderer = mujoco.Renderer(model, height, width)
-        self._option = scene_option()
+        self._option = scene_option(hidden_geom_groups)
 
     def render(self) -> np.ndarray:
         """The camera's current view."""
@@ -61,6 +76,21 @@ class CameraRenderer:
 
     def close(self) -> None:
         self._renderer.close()
+
+
+def onboard_camera(physics, width: int = 160, height: int = 120) -> CameraRenderer:  # noqa: ANN001
+    """ODIN's onboard camera (`names.FRONT_CAMERA`), without the vehicle's own geoms.
+
+    The camera sits on the hull's front, 0.3 m ahead of its centre, looking along body x, and
+    draws nothing nearer than the model's `znear` (2 cm). Every geom of the vehicle (geom group
+    `names.VEHICLE_GEOM_GROUP`: hull, band, camera housing, thruster pods) lies behind that near
+    plane or outside the field of view, in any pose, since they move with the camera; so the
+    frame is the same pixel for pixel without them (tests/test_render.py checks it over random
+    poses), and not drawing them cuts the frame's cost by about a third (`odin-mj bench`).
+    """
+    return CameraRenderer(
+        physics, names.FRONT_CAMERA, width, height, hidden_geom_groups=(names.VEHICLE_GEOM_GROUP,)
+    )
 
 
 def _setup_ffmpeg() -> None:

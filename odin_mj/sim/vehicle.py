@@ -79,7 +79,7 @@ class Vehicle:
         """One controller period: measure, control, allocate, then step the physics."""
         state = VehicleState.from_physics(self.physics)
         wrench = self.controller.wrench(self.setpoint_body, state)
-        self.physics.set_thrust(self.allocator.allocate(wrench))
+        self.physics.set_thrust(self.allocator.command_values(wrench))
         self.physics.step_physics(self.substeps)
 
     def advance(self, nstep: int) -> None:
