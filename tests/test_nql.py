@@ -127,7 +127,7 @@ def test_paper_presets_match_tables() -> None:
     assert NeuralQLearner(2, tf).actions[1] - NeuralQLearner(2, tf).actions[0] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("preset", ["sonql-sgd", "sonql-recycle"])
+@pytest.mark.parametrize("preset", ["sonql-sgd", "sonql-recycle", "sonql-sat"])
 def test_sgd_presets_keep_the_tables_networks_and_sgd(preset: str) -> None:
     from odin_mj.behavior.presets import learner_config
 
@@ -141,6 +141,10 @@ def test_sgd_presets_keep_the_tables_networks_and_sgd(preset: str) -> None:
         assert cfg.action_gap == 0.5
         recycling = preset == "sonql-recycle"
         assert (cfg.recycle_period, cfg.lr_decay_updates) == ((100, 20000) if recycling else (0, 0))
+        penalised = preset == "sonql-sat"
+        assert (cfg.saturation_penalty, cfg.saturation_margin) == (
+            (0.01, 3.0) if penalised else (0.0, 4.0)
+        )
 
 
 def test_config_dict_round_trip() -> None:
@@ -226,6 +230,51 @@ def test_backprop_matches_torch_autograd(unit: str) -> None:
     np.testing.assert_allclose(net.output(params, x), q.detach().numpy()[:, 0], atol=1e-13)
     for g, p in zip(grads, ref, strict=True):
         np.testing.assert_allclose(g, p.grad.numpy(), rtol=1e-12, atol=1e-13)
+
+
+@needs_torch
+@pytest.mark.parametrize("unit", ["logistic", "tanh"])
+def test_the_saturation_penalty_gradient_matches_torch_autograd(unit: str) -> None:
+    """backprop's ``saturation`` term: the gradient of c * mean over rows of the sum over
+    hidden units of max(|z| - m, 0)^2 (z the pre-activation), added to the loss's."""
+    rng = np.random.default_rng(1)
+    net = MLP(4, (5, 3), unit)
+    flat = 2.0 * rng.normal(size=net.n_params)  # large weights: many units beyond the margin
+    params = net.views(flat)
+    x = 2.0 * rng.normal(size=(9, 4))
+    weights = rng.normal(size=(9, 1))
+    c, m = 0.3, 1.5
+    acts = net.forward(params, x)
+    grads = net.views(np.zeros(net.n_params))
+    net.backprop(params, acts, weights * acts[-1], grads, saturation=(c, m))
+    ref = [torch.from_numpy(p.copy()).requires_grad_(True) for p in params]
+    unit_fn = torch.sigmoid if unit == "logistic" else torch.tanh
+    h, penalty = torch.from_numpy(x), 0.0
+    for i in range(0, len(ref) - 2, 2):
+        z = h @ ref[i].T + ref[i + 1]
+        penalty = penalty + (torch.clamp(z.abs() - m, min=0.0) ** 2).sum()
+        h = unit_fn(z)
+    q = h @ ref[-2].T + ref[-1]
+    loss = 0.5 * (torch.from_numpy(weights) * q * q).sum() + c * penalty / len(x)
+    loss.backward()
+    assert float(penalty) > 1.0  # the case exercises the penalty
+    np.testing.assert_allclose(
+        net.saturation_penalty(acts, m).sum(), float(penalty), rtol=1e-9, atol=1e-12
+    )
+    for g, p in zip(grads, ref, strict=True):
+        np.testing.assert_allclose(g, p.grad.numpy(), rtol=1e-7, atol=1e-10)
+
+
+def test_the_saturation_penalty_is_off_by_default_and_validated() -> None:
+    before, plain = _one_step(PAPER)
+    _, off = _one_step(NQLConfig.paper(saturation_penalty=0.0))
+    _, on = _one_step(NQLConfig.paper(saturation_penalty=1.0, saturation_margin=0.0))
+    for w_plain, w_off in zip(plain, off, strict=True):
+        np.testing.assert_array_equal(w_plain, w_off)
+    assert any(not np.array_equal(a, b) for a, b in zip(plain, on, strict=True))
+    for bad in ({"saturation_penalty": -0.1}, {"saturation_margin": float("nan")}):
+        with pytest.raises(ValueError, match="saturation_"):
+            NQLConfig.paper(**bad)
 
 
 @needs_torch

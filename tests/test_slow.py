@@ -1,14 +1,16 @@
 """The slow tier: the documented results, rerun (`pytest -m slow`, or scripts/run_slow.sh).
 
 Deselected by default (pyproject.toml's addopts `-m 'not slow'`). About 5 minutes on the
-2-core machine: four 600 s missions (~5 s each), a short Fig. 11 training run (2 trials x
-5 episodes x 1000 iterations, ~3-4 min with 2 workers) and a one-hour soak (~10 s).
+2-core machine: four 600 s missions (~5 s each), two short Fig. 11 training runs (2 trials x
+5 episodes x 1000 iterations, ~1.5 min each with 2 workers) and a one-hour soak (~10 s).
 
 References, all from the repository's renders (the README's Results quote them rounded):
 - default path, hybrid, seed 0: renders/mission/metrics.json (README "Results");
 - holdout path, hybrid, seed 0: renders/compare/holdout.json, runs.hybrid[0];
-- Fig. 11 (renders/learning/fig11/fig11.json, README "Results"): the default learner has 12 of
-  13 trials >= 900 in every episode from the 5th on (episode 5: 12 of 13, the lowest 893).
+- Fig. 11 (renders/learning/fig11/fig11.json, README "Results"): the 32-32 learner (sonql-gap)
+  has 12 of 13 trials >= 900 in every episode from the 5th on (episode 5: 12 of 13, the lowest
+  893); the default learner (sonql-sat, renders/learning/fig11-sat-s0) is rerun against its
+  documented rewards.
 
 Tolerances: each RMSE within 0.01 m + 10 % of its reference, the target visible >= 99 % of
 the time, no collision, min clearance within 0.15 m of its reference and never inside Table
@@ -83,21 +85,39 @@ def test_no_collision_with_the_shipped_weights(missions, path):
     assert m["target_visible_fraction"] >= 0.99  # README: visible 1.00 on every shipped path
 
 
-def test_short_fig11_training_reaches_900_by_episode_5(tmp_path):
-    """Fig. 11's first two trials (the same seeds as the documented 13-trial run), 5 episodes:
-    both >= 900 at episode 5 (documented: 12/13 trials >= 900 at episode 5 and after)."""
+def _short_fig11(tmp_path: Path, learner: str) -> list[list[float]]:
+    """Fig. 11's first two trials (the seeds of the documented 13-trial runs), 5 episodes."""
     from odin_mj.apps.cli import main
 
-    out = tmp_path / "fig11"
+    out = tmp_path / learner
     argv = ["train", "target-following", "--dof", "x", "--trials", "2", "--episodes", "5"]
-    assert main([*argv, "--workers", "2", "--out", str(out)]) == 0
+    assert main([*argv, "--learner", learner, "--workers", "2", "--out", str(out)]) == 0
     conv = json.loads((out / "convergence.json").read_text())
+    # And the figures command draws Fig. 11 from it.
+    assert main(["figures", "--run", str(out), "--out", str(tmp_path / f"figs-{learner}")]) == 0
+    assert (tmp_path / f"figs-{learner}" / "fig11.png").stat().st_size > 0
     rewards = [t["episode_rewards"] for t in conv["trials"]]
     assert len(rewards) == 2 and all(len(r) == 5 for r in rewards)
+    return rewards
+
+
+def test_short_fig11_training_with_the_32_32_network_reaches_900_by_episode_5(tmp_path):
+    """sonql-gap (renders/learning/fig11: 12/13 trials >= 900 from episode 5): its first two
+    trials are >= 900 at episode 5."""
+    rewards = _short_fig11(tmp_path, "sonql-gap")
     assert all(r[4] >= 900 for r in rewards), rewards
-    # And the figures command draws Fig. 11 from it.
-    assert main(["figures", "--run", str(out), "--out", str(tmp_path / "figs")]) == 0
-    assert (tmp_path / "figs" / "fig11.png").stat().st_size > 0
+
+
+def test_short_fig11_training_with_the_default_learner_reproduces_its_documented_run(tmp_path):
+    """The default learner, sonql-sat on Table II's 4-2 network (renders/learning/fig11-sat-s0:
+    12/13 trials >= 900 from episode 5, episode-10 mean 969): its first two trials' first five
+    episodes, reward for reward (training is deterministic; the documented trial 1 is the one
+    that learns late)."""
+    documented_run = RENDERS / "learning" / "fig11-sat-s0" / "convergence.json"
+    documented = json.loads(documented_run.read_text())
+    assert documented["config"]["nql"]["hidden"] == [4, 2]
+    expected = [t["episode_rewards"][:5] for t in documented["trials"][:2]]
+    assert _short_fig11(tmp_path, "sonql-sat") == expected
 
 
 def test_one_hour_soak():

@@ -53,19 +53,37 @@ def test_resuming_equals_an_uninterrupted_run(tmp_path):
     assert len(a) > 0 and len(b) > 0
 
 
+def test_each_behavior_has_its_default_learner_named_in_the_run_config():
+    """Target following learns on Table II's 4-2 network by default (sonql-sat); obstacle
+    avoidance and train mission keep sonql-gap. The resolved name is the config's."""
+    from odin_mj.apps.train import _nql_config
+
+    follow = TrainConfig()
+    assert follow.learner == "sonql-sat" and follow.to_dict()["learner"] == "sonql-sat"
+    nql = _nql_config(follow)
+    assert nql.hidden == (4, 2) and nql.optimizer == "sgd"
+    assert (nql.saturation_penalty, nql.saturation_margin) == (0.01, 3.0)
+    assert TrainConfig("obstacle-avoidance", "all").learner == "sonql-gap"
+    assert _nql_config(TrainConfig("obstacle-avoidance", "all")).hidden == (32, 32)
+    assert TrainConfig("mission", "all").learner == "sonql-gap"
+    assert TrainConfig(learner="paper").learner == "paper"
+
+
 def test_learner_overrides_replace_preset_fields_and_bad_ones_fail(tmp_path, capsys):
     import pytest
 
     from odin_mj.apps.train import _nql_config
 
-    cfg = TrainConfig(learner_overrides={"replay_priority": 0.0, "hidden": [8, 8]})
+    cfg = TrainConfig(
+        learner="sonql-gap", learner_overrides={"replay_priority": 0.0, "hidden": [8, 8]}
+    )
     nql = _nql_config(cfg)
     assert nql.replay_priority == 0.0 and nql.hidden == (8, 8)
     assert nql.optimizer == "adam"  # the rest of the sonql-wide preset is kept
-    default = _nql_config(TrainConfig())  # sonql-gap, with the own-velocity input
+    default = _nql_config(TrainConfig(learner="sonql-gap"))  # with the own-velocity input
     assert default.hidden == (32, 32) and default.action_gap == 0.95
     assert default.updates_per_step == 2
-    two_inputs = _nql_config(TrainConfig(own_velocity_input=False))
+    two_inputs = _nql_config(TrainConfig(learner="sonql-gap", own_velocity_input=False))
     assert two_inputs == dataclasses.replace(default, input_range=(3.0, 0.3))
     assert _nql_config(TrainConfig(learner="sonql-wide")).action_gap == 0.0
     with pytest.raises(ValueError, match="unknown learner overrides"):
@@ -201,7 +219,7 @@ def test_own_velocity_and_saturated_reset_switches(tmp_path):
         episodes=1,
     )
     assert cfg.uses_own_velocity and cfg.uses_saturated_reset
-    assert _nql_config(cfg) == _nql_config(TrainConfig())  # the defaults
+    assert _nql_config(cfg) == _nql_config(TrainConfig(learner="sonql-gap"))  # the defaults
     assert _nql_config(cfg).input_range == (3.0, 0.3, MAX_SPEED_MPS)
     assert not TrainConfig("obstacle-avoidance", own_velocity_input=True).uses_own_velocity
     result = run_trial(cfg, 0, tmp_path / "run")
@@ -240,7 +258,7 @@ def test_figures_from_a_tiny_run(tmp_path):
         assert (out / f"{name}.png").stat().st_size > 1000
         json.loads((out / f"{name}.json").read_text())
     fig11 = json.loads((out / "fig11.json").read_text())
-    assert fig11["trials"] == 1 and fig11["episodes"] == 2 and fig11["learner"] == "sonql-gap"
+    assert fig11["trials"] == 1 and fig11["episodes"] == 2 and fig11["learner"] == "sonql-sat"
     fig10 = json.loads((out / "fig10.json").read_text())
     assert len(fig10["slices"]) == 2
     for grid in fig10["slices"].values():
@@ -271,7 +289,9 @@ def test_swap_learner_takes_one_dof_from_another_checkpoint(tmp_path):
     from odin_mj.behavior.behaviors import TargetFollowingBehavior
     from odin_mj.behavior.checkpoint import read_checkpoint
 
-    donor = TargetFollowingBehavior(_nql_config(TrainConfig()), seed=5, dofs=(0,))
+    # The shipped weights' learner (sonql-gap), not today's default for target following.
+    shipped_learner = _nql_config(TrainConfig(learner="sonql-gap"))
+    donor = TargetFollowingBehavior(shipped_learner, seed=5, dofs=(0,))
     donor.save(tmp_path / "donor.ckpt")
     out = tmp_path / "w"
     source = ["--source", str(tmp_path / "donor.ckpt")]
@@ -401,3 +421,38 @@ def test_trial_history_reruns_a_trial_bitwise_and_describes_each_episode(tmp_pat
     assert sorted(p.name for p in (tmp_path / "h" / "kept").iterdir()) == ["ep01.ckpt", "ep02.ckpt"]
     with pytest.raises(SystemExit, match="not 5"):
         history_main(["--run", str(tmp_path / "run"), "--trial", "5", "--out", str(tmp_path / "x")])
+
+
+def test_summarize_writes_one_row_per_run_and_refuses_a_folder_without_a_run(tmp_path, capsys):
+    """training/summarize.py: the ablation row counts trials >= 900 per episode and those that
+    stay there from episode 5; a folder with no convergence.json is a usage error."""
+    from summarize import main as summarize_main  # training/summarize.py
+
+    rewards = [[100.0, 950, 960, 970, 980, 990], [950.0, 960, 970, 980, 899, 990]]
+    run = tmp_path / "r1"
+    run.mkdir()
+    (run / "convergence.json").write_text(
+        json.dumps(
+            {
+                "behavior": "target-following",
+                "dof": "x",
+                "wall_time_s": 90.0,
+                "trials": [{"seed": k, "episode_rewards": r} for k, r in enumerate(rewards)],
+                "train_config": {
+                    "learner": "sonql-sgd",
+                    "own_velocity_input": True,
+                    "saturated_reset": True,
+                    "ground_truth": False,
+                    "learner_overrides": {"saturation_penalty": 0.01},
+                },
+            }
+        )
+    )
+    summarize_main([str(run)])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "saturation_penalty=0.01" in last and "2 trials; r1" in last
+    assert "| 1 2 2 2 1 2 | 1/2 | 990 | 1.5 min |" in last
+    with pytest.raises(SystemExit) as exc:
+        summarize_main([str(tmp_path / "empty")])
+    assert exc.value.code == 2
+    assert "no convergence.json" in capsys.readouterr().err

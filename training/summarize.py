@@ -5,8 +5,8 @@
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,15 +34,21 @@ def row(run: Path) -> str:
     )
 
 
-def main(runs: list[str]) -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders with a convergence.json")
+    args = parser.parse_args(argv)
+    missing = [str(run) for run in args.runs if not (run / "convergence.json").is_file()]
+    if missing:
+        parser.error(f"no convergence.json in {', '.join(missing)}")
     print(
         "| configuration | trials >= 900, e1..e10 | >= 900 from e5 | mean at last episode "
         "| wall time |"
     )
     print("|---|---|---|---|---|")
-    for run in runs:
-        print(row(Path(run)))
+    for run in args.runs:
+        print(row(run))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

@@ -327,7 +327,13 @@ def _train_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     p.add_argument("--iterations", type=_positive_int, default=1000)
     p.add_argument("--seed", type=_nonnegative_int, default=0)
     p.add_argument("--workers", type=_bounded(_positive_int, 1, MAX_WORKERS), default=2)
-    p.add_argument("--learner", choices=LEARNERS, default=TrainConfig.learner)
+    p.add_argument(
+        "--learner",
+        choices=LEARNERS,
+        default=None,
+        help="learner preset; default: sonql-sat (Table II's network) for target following, "
+        "sonql-gap for obstacle avoidance and mission",
+    )
     p.add_argument(
         "--velocity-input",
         choices=list(VELOCITY_INPUTS),

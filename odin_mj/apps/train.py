@@ -43,7 +43,7 @@ from odin_mj.apps.outputs import atomic_write_json
 from odin_mj.behavior.agent import SoloAgent, learnt_behaviors
 from odin_mj.behavior.base import BEHAVIORS, behavior_class
 from odin_mj.behavior.coordination import COORDINATORS
-from odin_mj.behavior.presets import DEFAULT_LEARNER, LEARNER_PRESETS, learner_config
+from odin_mj.behavior.presets import LEARNER_PRESETS, default_learner, learner_config
 
 if TYPE_CHECKING:
     from odin_mj.apps.backends import TrialBackend
@@ -73,11 +73,13 @@ class TrainConfig:
     """Behavior periods (1 s) per episode (Fig. 11: 1000)."""
     seed: int = 0
     """Base seed; trial k uses the seed sequence (seed, k)."""
-    learner: str = DEFAULT_LEARNER
-    """Learner preset (odin_mj.behavior.presets): 'paper' (Tables I-II exactly), 'sonql'
-    (improved, paper's network sizes), 'sonql-wide' (improved, 32-32 hidden layers) or
-    'sonql-gap' (sonql-wide with advantage learning 0.95 and 2 minibatches a step, the
-    default)."""
+    learner: str | None = None
+    """Learner preset (odin_mj.behavior.presets): e.g. 'paper' (Tables I-II exactly),
+    'sonql-gap' (SONQL on 32-32 hidden layers with advantage learning 0.95) or 'sonql-sat'
+    (Table II's 4-2 network, SGD, a replayed database and a penalty on saturated units).
+    None: the behavior's default (``presets.DEFAULT_LEARNERS``: 'sonql-sat' for target
+    following, 'sonql-gap' for obstacle avoidance and the mission), resolved here so a run's
+    config always names its learner."""
     ground_truth: bool = False
     """Target position from the simulator instead of the camera."""
     replace_every: int = 0
@@ -127,6 +129,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.behavior not in TRAINABLE:
             raise ValueError(f"behavior must be one of {TRAINABLE}, got {self.behavior!r}")
+        if self.learner is None:
+            object.__setattr__(self, "learner", default_learner(self.behavior))
         if self.behavior == MISSION:
             if self.dof != "all":
                 raise ValueError("train mission learns every DOF: use --dof all")

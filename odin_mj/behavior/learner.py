@@ -205,6 +205,21 @@ class NQLConfig:
     pre-activations back toward the linear zone that large steps push them out of
     (``recycle_period`` renews the units that are lost already)."""
 
+    saturation_penalty: float = 0.0
+    """Coefficient c of a penalty on saturated hidden units, added to the loss of every step:
+    c times the mean over the minibatch's rows of the sum over hidden units of
+    max(|z| - ``saturation_margin``, 0)^2, z a unit's pre-activation (0: off, as in the
+    paper). The paper initialises the weights so that the units work "between the lineal and
+    non-lineal zone of the sigmoidal functions"; in Table II's 4-2 network the trials that
+    never learn have every first-layer unit far out on a plateau (mean pre-activations of
+    -8.5 to +9.3, docs/results.md), where the TD errors' gradients vanish. The penalty pulls a
+    unit back while it still has a gradient, smoothly, where ``recycle_period`` renews a unit
+    only once it is lost (and zeroes its outgoing weights, which a 2-unit layer feels)."""
+
+    saturation_margin: float = 4.0
+    """|z| up to which a unit pays no ``saturation_penalty`` (4: the logistic's slope there is
+    7 % of its largest)."""
+
     output_bias_rate: float = 1.0
     """SGD's step on the output neuron's bias, as a multiple of the step size (1: the same step
     as every other parameter, as in the paper). A TD error of one sign over a whole database
@@ -307,6 +322,10 @@ class NQLConfig:
             raise ValueError(f"lr_decay_updates must be >= 0, got {self.lr_decay_updates}")
         if not (np.isfinite(self.weight_decay) and self.weight_decay >= 0):
             raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+        if not (np.isfinite(self.saturation_penalty) and self.saturation_penalty >= 0):
+            raise ValueError(f"saturation_penalty must be >= 0, got {self.saturation_penalty}")
+        if not (np.isfinite(self.saturation_margin) and self.saturation_margin >= 0):
+            raise ValueError(f"saturation_margin must be >= 0, got {self.saturation_margin}")
         if not (np.isfinite(self.output_bias_rate) and self.output_bias_rate > 0):
             raise ValueError(f"output_bias_rate must be > 0, got {self.output_bias_rate}")
         if self.output_bias_rate != 1.0 and self.optimizer != "sgd":
@@ -596,7 +615,10 @@ class NeuralQLearner:
         td_grad = td if cfg.td_clip is None else np.clip(td, -cfg.td_clip, cfg.td_clip)
         scale = -1.0 / (len(td) * cfg.q_scale)
         dloss = np.repeat(td_grad * scale, rows_per_sample)[:, None]
-        self._net.backprop(self._params, acts, dloss, self._grads)
+        saturation = None
+        if cfg.saturation_penalty:
+            saturation = (cfg.saturation_penalty, cfg.saturation_margin)
+        self._net.backprop(self._params, acts, dloss, self._grads, saturation)
         self._step()
         self.n_updates += 1
         self._update_target()

@@ -56,10 +56,11 @@ class TorchQLearner:
             or cfg.q_scale != 1.0
             or cfg.weight_decay
             or cfg.output_bias_rate != 1
+            or cfg.saturation_penalty
         ):
             raise ValueError(
-                "the torch comparison learner has no recycle_period, q_scale, weight_decay or "
-                "output_bias_rate"
+                "the torch comparison learner has no recycle_period, q_scale, weight_decay, "
+                "output_bias_rate or saturation_penalty"
             )
         self.dtype = getattr(torch, dtype)
         layers: list[torch.nn.Module] = []

@@ -206,9 +206,14 @@ class MLP:
         acts: list[np.ndarray],
         dloss_dq: np.ndarray,
         grads: list[np.ndarray],
+        saturation: tuple[float, float] | None = None,
     ) -> None:
         """Gradients of a loss by backpropagation, written into ``grads`` (views like
-        ``params``), from ``forward``'s activations and dL/dQ (B, 1)."""
+        ``params``), from ``forward``'s activations and dL/dQ (B, 1).
+
+        ``saturation`` = (c, m) adds to the loss c times the mean over the B rows of
+        ``saturation_penalty(acts, m)``: every hidden unit whose pre-activation z lies beyond
+        +-m pays (|z| - m)^2."""
         delta = dloss_dq
         for i in reversed(range(self.n_layers)):
             np.sum(delta, axis=0, out=grads[2 * i + 1])
@@ -217,6 +222,30 @@ class MLP:
                 h = acts[i]
                 slope = h - h * h if self.logistic else 1.0 - h * h
                 delta = (delta @ params[2 * i]) * slope
+                if saturation is not None:
+                    c, m = saturation
+                    z = self.preactivation(h)
+                    excess = np.abs(z) - m
+                    np.maximum(excess, 0.0, out=excess)
+                    delta += (2.0 * c / len(h)) * np.copysign(excess, z)
+
+    def preactivation(self, h: np.ndarray) -> np.ndarray:
+        """A hidden layer's pre-activations from its outputs (the unit's inverse; outputs
+        within 1e-15 of the range's ends read as there, |z| <= ~35)."""
+        eps = 1e-15
+        if self.logistic:
+            h = np.clip(h, eps, 1.0 - eps)
+            return np.log(h) - np.log1p(-h)
+        return np.arctanh(np.clip(h, -1.0 + eps, 1.0 - eps))
+
+    def saturation_penalty(self, acts: list[np.ndarray], margin: float) -> np.ndarray:
+        """Per row of ``forward``'s activations: the sum over hidden units of
+        max(|z| - margin, 0)^2, z the unit's pre-activation."""
+        total = np.zeros(len(acts[0]))
+        for h in acts[1:-1]:
+            excess = np.maximum(np.abs(self.preactivation(h)) - margin, 0.0)
+            total += (excess * excess).sum(axis=1)
+        return total
 
 
 class SGD:

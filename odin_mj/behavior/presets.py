@@ -11,9 +11,10 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   stand-in, training/standin_ablation.py).
 - ``sonql-wide``: ``sonql`` on 32-32 sigmoid layers (the stand-in showed the small networks,
   not the algorithm, limit the learning there: 13/13 trials >= 900 from episode 6).
-- ``sonql-gap`` (the default): ``sonql-wide`` with advantage learning 0.95 (the best change to
-  the learner itself in the simulator ablation, 909 against 846) and 2 minibatches a step
-  instead of 4 (the same learning at half the cost).
+- ``sonql-gap`` (the default for obstacle avoidance and ``train mission``): ``sonql-wide``
+  with advantage learning 0.95 (the best change to the learner itself in the simulator
+  ablation, 909 against 846) and 2 minibatches a step instead of 4 (the same learning at half
+  the cost).
 - ``sonql-sgd``: Tables I-II's networks and the paper's SGD (alpha 0.1, unscaled inputs) with a
   replayed database of 10000 samples (4 minibatches of 32 a step), a target network copied
   every 100 updates and advantage learning 0.5: the best recipe for Table II's 4-2 network
@@ -28,6 +29,12 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   renders/learning/table2-tuning/README.md, round 3). On seed 0 it does better than
   ``sonql-sgd`` (10/13 from episode 5, mean 948, against 8/13 and 794); on seeds 1 and 2,
   10/13 and 9/13: not yet issue 14's goal (docs/results.md).
+- ``sonql-sat`` (the default for target following): ``sonql-sgd`` with a penalty on
+  saturated hidden units (``NQLConfig.saturation_penalty`` 0.01 beyond pre-activations of
+  +-3): the units are pulled back towards the zone where the paper initialises them, smoothly,
+  instead of being renewed once lost (``sonql-recycle``). Tuned on seed 100 only (8 of 8
+  trials >= 900 from episode 5, mean 967; renders/learning/table2-tuning/README.md, round 6),
+  reported on seeds 0, 1 and 2 (docs/results.md).
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
 target error re-places the vehicle, are training settings (``TrainConfig``), not presets.
@@ -40,7 +47,13 @@ from typing import Any
 
 from odin_mj.behavior.learner import NQLConfig
 
-__all__ = ["DEFAULT_LEARNER", "LEARNER_PRESETS", "learner_config", "register_learner"]
+__all__ = [
+    "DEFAULT_LEARNERS",
+    "LEARNER_PRESETS",
+    "default_learner",
+    "learner_config",
+    "register_learner",
+]
 
 WIDE_HIDDEN = (32, 32)
 #: What "sonql-gap" changes in "sonql-wide" (NQLConfig fields).
@@ -51,6 +64,9 @@ SGD_REPLAY = {"replay_size": 10000, "updates_per_step": 4, "target_period": 100,
 #: What "sonql-recycle" adds to "sonql-sgd".
 RECYCLE = {"recycle_period": 100, "lr_decay_updates": 20000}
 
+#: What "sonql-sat" adds to "sonql-sgd": the penalty on saturated hidden units.
+SATURATION = {"saturation_penalty": 0.01, "saturation_margin": 3.0}
+
 #: name -> f(table_preset, **overrides) -> NQLConfig.
 LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     "sonql-gap": lambda table, **o: NQLConfig.sonql(
@@ -60,9 +76,29 @@ LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     "sonql": lambda table, **o: NQLConfig.sonql(table, **o),
     "sonql-sgd": lambda table, **o: NQLConfig.paper(table, **{**SGD_REPLAY, **o}),
     "sonql-recycle": lambda table, **o: NQLConfig.paper(table, **{**SGD_REPLAY, **RECYCLE, **o}),
+    "sonql-sat": lambda table, **o: NQLConfig.paper(table, **{**SGD_REPLAY, **SATURATION, **o}),
     "paper": lambda table, **o: NQLConfig.paper(table, **o),
 }
-DEFAULT_LEARNER = "sonql-gap"
+#: The default learner of each trainable behavior (``odin-mj train``'s first argument). Target
+#: following learns on Table II's own 4-2 network (``sonql-sat``: issue 14's goal met on seeds 0,
+#: 1 and 2, docs/results.md). Obstacle avoidance and ``train mission`` keep ``sonql-gap``, the
+#: recipe their runs and the shipped weights were measured with: ``sonql-sat`` has not been run
+#: on Table I's 5-3 network nor in the mission.
+DEFAULT_LEARNERS = {
+    "target-following": "sonql-sat",
+    "obstacle-avoidance": "sonql-gap",
+    "mission": "sonql-gap",
+}
+
+
+def default_learner(behavior: str) -> str:
+    """The learner preset ``odin-mj train BEHAVIOR`` uses without ``--learner``."""
+    try:
+        return DEFAULT_LEARNERS[behavior]
+    except KeyError:
+        raise ValueError(
+            f"no default learner for {behavior!r}; behaviors: {sorted(DEFAULT_LEARNERS)}"
+        ) from None
 
 
 def register_learner(name: str, factory: Callable[..., NQLConfig]) -> None:
