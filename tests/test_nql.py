@@ -257,9 +257,9 @@ def test_the_saturation_penalty_gradient_matches_torch_autograd(unit: str) -> No
     q = h @ ref[-2].T + ref[-1]
     loss = 0.5 * (torch.from_numpy(weights) * q * q).sum() + c * penalty / len(x)
     loss.backward()
-    assert float(penalty) > 1.0  # the case exercises the penalty
+    assert float(penalty.detach()) > 1.0  # the case exercises the penalty
     np.testing.assert_allclose(
-        net.saturation_penalty(acts, m).sum(), float(penalty), rtol=1e-9, atol=1e-12
+        net.saturation_penalty(acts, m).sum(), float(penalty.detach()), rtol=1e-9, atol=1e-12
     )
     for g, p in zip(grads, ref, strict=True):
         np.testing.assert_allclose(g, p.grad.numpy(), rtol=1e-7, atol=1e-10)
