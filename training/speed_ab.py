@@ -1,7 +1,7 @@
 """Training speed of two checkouts, interleaved in one session (A/B on a noisy machine).
 
-    git worktree add /tmp/odin-old <commit>
-    .venv/bin/python training/speed_ab.py --trees /tmp/odin-old . --pairs 8 > renders/speed_ab.json
+    git worktree add ../odin-old <commit>
+    .venv/bin/python training/speed_ab.py --trees ../odin-old . --pairs 8 > renders/speed_ab.json
 
 Each round runs one training episode of ``--iterations`` periods per checkout (target following
 x, camera in the loop, ``--learner``, after a warm-up episode that fills the database), each in
