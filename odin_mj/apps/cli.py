@@ -20,6 +20,7 @@ import threading
 from odin_mj.apps.backends import BACKENDS
 from odin_mj.apps.train import DOFS, LEARNERS, TRAINABLE, TrainConfig
 from odin_mj.behavior.coordination import COORDINATORS
+from odin_mj.behavior.presets import DEFAULT_LEARNERS
 from odin_mj.perception.pipeline import VELOCITY_INPUTS
 from odin_mj.sim.control import CONTROLLERS
 from odin_mj.tasks.paths import SHIPPED_PATHS
@@ -331,8 +332,9 @@ def _train_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         "--learner",
         choices=LEARNERS,
         default=None,
-        help="learner preset; default: sonql-sat (Table II's network) for target following, "
-        "sonql-gap for obstacle avoidance and mission",
+        help="learner preset; default: the behavior's ("
+        + ", ".join(f"{b} {name}" for b, name in DEFAULT_LEARNERS.items())
+        + ")",
     )
     p.add_argument(
         "--velocity-input",
