@@ -139,3 +139,59 @@ def test_the_adaptive_controller_computes_its_law_bit_for_bit():
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(controller.estimates, theta)
     assert np.abs(theta).max() > 0.1, "the estimates must have moved"
+
+
+def _heave_under_horizontal_steps(saturation: str, horizontal: bool) -> np.ndarray:
+    """Heave velocity (m/s) at the end of each of 15 one-second periods in which the heave
+    set-point alternates +-0.1 m/s every 3 periods and, with ``horizontal``, surge and sway
+    jump to random set-points every period (as exploring x and y learners command them)."""
+    vehicle = Vehicle(
+        OdinPhysics.from_pool(), "adaptive", ControllerConfig(thrust_saturation=saturation)
+    )
+    vehicle.run(np.zeros(3), 10.0)
+    rng = np.random.default_rng(0)
+    heave = []
+    for k in range(15):
+        uv = rng.uniform(-MAX_SPEED_MPS, MAX_SPEED_MPS, 2) if horizontal else np.zeros(2)
+        vehicle.run(np.array([*uv, 0.1 * (-1) ** (k // 3)]), 1.0)
+        heave.append(vehicle.physics.velocity_body()[2])
+    return np.array(heave)
+
+
+def test_group_saturation_keeps_heave_free_of_the_horizontal_commands():
+    """With one allocation scale for the whole wrench, saturated surge/sway steps also scale
+    the heave force down, so the heave response depends on what x and y command; one scale
+    per thruster group removes that coupling."""
+    still = _heave_under_horizontal_steps("group", horizontal=False)
+    np.testing.assert_array_equal(still, _heave_under_horizontal_steps("wrench", horizontal=False))
+    coupled = np.abs(_heave_under_horizontal_steps("wrench", horizontal=True) - still).max()
+    free = np.abs(_heave_under_horizontal_steps("group", horizontal=True) - still).max()
+    print(f"heave deviation from the still case: whole-wrench {coupled:.4f}, per-group {free:.4f}")
+    assert coupled > 0.03  # measured 0.06: comparable to the 0.1 m/s set-point
+    assert free < 0.01  # measured 0.005
+
+
+def test_the_saturation_mode_reaches_the_vehicle_from_every_command():
+    from odin_mj.apps.cli import _benchmark_config, _mission_config, _train_config, build_parser
+    from odin_mj.apps.train import make_training_config
+    from odin_mj.tasks.mission import make_physics
+
+    parser = build_parser()
+    train = parser.parse_args(["train", "mission", "--thrust-saturation", "group", "--out", "x"])
+    cfg = _train_config(train, {})
+    assert cfg.control_overrides == {"thrust_saturation": "group"}
+    mission_config = make_training_config(cfg)
+    assert mission_config.control.thrust_saturation == "group"
+    assert make_physics(mission_config).vehicle.allocator.saturation == "group"
+    # The default leaves a run's config as it was before the option existed.
+    default = _train_config(parser.parse_args(["train", "mission", "--out", "x"]), {})
+    assert default.control_overrides == {}
+    for command in (["mission"], ["compare"]):
+        args = parser.parse_args([*command, "--thrust-saturation", "group"])
+        assert _mission_config(args).control.thrust_saturation == "group"
+        assert _mission_config(parser.parse_args(command)).control == ControllerConfig()
+    bench = parser.parse_args(["benchmark", "--thrust-saturation", "group"])
+    assert _benchmark_config(bench).control.thrust_saturation == "group"
+    assert _benchmark_config(parser.parse_args(["benchmark"])) is None
+    with pytest.raises(SystemExit):
+        parser.parse_args(["mission", "--thrust-saturation", "axis"])

@@ -175,6 +175,67 @@ def test_allocation_scales_the_whole_command_at_saturation(model_data):
     np.testing.assert_allclose(delivered, allocator.last_scale * wrench, atol=1e-9)
 
 
+#: The wrench rows each thruster group acts on: horizontal (Fx, Fy, Mz), vertical (Fz, Mx, My).
+_HORIZONTAL_ROWS, _VERTICAL_ROWS = [0, 1, 5], [2, 3, 4]
+
+
+@pytest.mark.parametrize("failed", [None, 0, 5])
+def test_group_saturation_scales_each_thruster_group_on_its_own(model_data, failed):
+    model, _ = model_data
+    wrench_mode = ThrustAllocator(model)
+    group_mode = ThrustAllocator(model, saturation="group")
+    for a in (wrench_mode, group_mode):
+        if failed is not None:
+            a.set_failed(failed)
+    rng = np.random.default_rng(3)
+    # Within the limits the two modes are the same allocation, bit for bit.
+    for _ in range(30):
+        w = rng.uniform(-1, 1, 6) * [3, 3, 5, 0.5, 0.5, 1]
+        assert group_mode.allocate(w).tolist() == wrench_mode.allocate(w).tolist()
+    checked = 0
+    for _ in range(200):
+        # A horizontal request far beyond the limits (60 N in the plane), a vertical one well
+        # inside them.
+        w = rng.uniform(-1, 1, 6) * [1, 1, 6, 0.3, 0.3, 5]
+        w[:2] *= 60.0 / np.linalg.norm(w[:2])
+        t = group_mode.thrusts(w)
+        assert np.all(t <= group_mode.upper + 1e-9) and np.all(t >= group_mode.lower - 1e-9)
+        if failed is not None:
+            assert t[failed] == 0.0
+        delivered = group_mode.matrix @ t
+        # Heave, roll and pitch are delivered whole; the horizontal part keeps its direction.
+        np.testing.assert_allclose(delivered[_VERTICAL_ROWS], w[_VERTICAL_ROWS], atol=1e-9)
+        scale = group_mode.last_scale
+        assert 0.0 < scale < 1.0
+        np.testing.assert_allclose(
+            delivered[_HORIZONTAL_ROWS], scale * w[_HORIZONTAL_ROWS], atol=1e-9
+        )
+        # The whole-wrench mode scales the vertical part by the same factor as the horizontal.
+        wrench_mode.thrusts(w)
+        np.testing.assert_allclose(wrench_mode.last_scale, scale, rtol=1e-12)
+        checked += 1
+    assert checked == 200
+    # Both groups saturated: each scales by its own factor, the vertical one independently.
+    w = np.array([60.0, -20.0, 40.0, 0.5, -0.5, 2.0])
+    delivered = group_mode.matrix @ group_mode.thrusts(w)
+    s_h = np.linalg.norm(delivered[_HORIZONTAL_ROWS]) / np.linalg.norm(w[_HORIZONTAL_ROWS])
+    s_v = np.linalg.norm(delivered[_VERTICAL_ROWS]) / np.linalg.norm(w[_VERTICAL_ROWS])
+    np.testing.assert_allclose(delivered[_HORIZONTAL_ROWS], s_h * w[_HORIZONTAL_ROWS], atol=1e-9)
+    np.testing.assert_allclose(delivered[_VERTICAL_ROWS], s_v * w[_VERTICAL_ROWS], atol=1e-9)
+    assert s_v < 1.0 and s_h < 1.0 and not np.isclose(s_h, s_v)
+    assert group_mode.last_scale == pytest.approx(min(s_h, s_v))
+
+
+def test_an_unknown_saturation_mode_is_refused(model_data):
+    from odin_mj.sim.control import ControllerConfig
+
+    model, _ = model_data
+    with pytest.raises(ValueError, match="saturation must be one of"):
+        ThrustAllocator(model, saturation="axis")
+    with pytest.raises(ValueError, match="thrust_saturation must be one of"):
+        ControllerConfig(thrust_saturation="Group")
+
+
 def test_thrusters_are_asymmetric_in_the_mjcf_and_dead_banded_in_the_physics_layer():
     from odin_mj.sim.allocation import thrust_range
 

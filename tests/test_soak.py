@@ -172,6 +172,32 @@ def test_interrupted_mission_leaves_no_finished_outputs(tmp_path, sig, video):
     assert "mission.mp4" not in left
 
 
+def test_ctrl_c_inside_a_ctypes_call_is_still_an_interruption(monkeypatch, capsys):
+    """Ctrl-C's KeyboardInterrupt inside a ctypes call arrives as ctypes.ArgumentError, as
+    SIGTERM's does (the video test caught it once under load): exit 130, no traceback."""
+    import ctypes
+
+    from odin_mj.apps import cli
+
+    def run_hit_in_a_c_call(args):  # noqa: ANN001, ARG001
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)  # the handler raises here
+        except KeyboardInterrupt as exc:
+            raise ctypes.ArgumentError(f"argument 1: {type(exc).__name__}: {exc}") from None
+        raise AssertionError("SIGINT was not delivered")
+
+    monkeypatch.setattr(cli, "_run", run_hit_in_a_c_call)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        assert main(["mission", "--seconds", "5", "--no-video"]) == 128 + int(signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    err = capsys.readouterr().err
+    assert "odin-mj mission: interrupted (SIGINT)" in err and "Traceback" not in err
+
+
 def test_sigterm_inside_a_ctypes_call_is_still_an_interruption(monkeypatch, capsys):
     """A SIGTERM whose handler raises inside a C call made through ctypes (PyOpenGL renders
     that way) reaches Python as ctypes.ArgumentError("argument 1: Interrupted: SIGTERM"):

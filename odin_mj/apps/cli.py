@@ -268,14 +268,29 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="VX,VY,VZ",
         help="a uniform water current in every run, m/s, world frame",
     )
+    _saturation_arg(p)
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 
+def _saturation_arg(p: argparse.ArgumentParser) -> None:
+    from odin_mj.sim.allocation import SATURATION_MODES
+
+    p.add_argument(
+        "--thrust-saturation",
+        choices=list(SATURATION_MODES),
+        default="wrench",
+        help="how thrust allocation saturates: one scale for the whole wrench (default, every "
+        "shipped result) or one per thruster group (horizontal / vertical), so that a saturated "
+        "surge leaves heave alone",
+    )
+
+
 def _benchmark_config(args: argparse.Namespace):  # noqa: ANN202
-    """The MissionConfig of the benchmark's fault options (None: the paper's pool)."""
+    """The MissionConfig of the benchmark's fault and plant options (None: the paper's pool)."""
     from odin_mj.perception.pipeline import PerceptionConfig
+    from odin_mj.sim.control import ControllerConfig
     from odin_mj.sim.current import CurrentConfig
     from odin_mj.tasks.mission import MissionConfig
 
@@ -283,9 +298,15 @@ def _benchmark_config(args: argparse.Namespace):  # noqa: ANN202
         raise ValueError(
             f"argument --sonar-dropout: must be a probability in [0, 1], got {args.sonar_dropout}"
         )
-    if args.fail_thruster is None and not args.sonar_dropout and args.current is None:
+    if (
+        args.fail_thruster is None
+        and not args.sonar_dropout
+        and args.current is None
+        and args.thrust_saturation == "wrench"
+    ):
         return None
     return MissionConfig(
+        control=ControllerConfig(thrust_saturation=args.thrust_saturation),
         perception=PerceptionConfig(sonar_dropout=args.sonar_dropout),
         failed_thruster=None if args.fail_thruster is None else args.fail_thruster - 1,
         current=None if args.current is None else CurrentConfig(mean_world=args.current),
@@ -336,6 +357,7 @@ def _train_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
         + ", ".join(f"{b} {name}" for b, name in DEFAULT_LEARNERS.items())
         + ")",
     )
+    _saturation_arg(p)
     p.add_argument(
         "--velocity-input",
         choices=list(VELOCITY_INPUTS),
@@ -451,6 +473,7 @@ def _mission_args(p: argparse.ArgumentParser, coordinator: bool = True) -> None:
         "water) with this stationary standard deviation (m/s) on x and y, correlation time "
         "60 s, seeded by --seed",
     )
+    _saturation_arg(p)
 
 
 def _mission_config(args: argparse.Namespace):
@@ -484,7 +507,10 @@ def _mission_config(args: argparse.Namespace):
         perception = PerceptionConfig.realistic(**dropout)
     else:
         perception = PerceptionConfig(sonar_dropout=args.sonar_dropout)
+    from odin_mj.sim.control import ControllerConfig
+
     return MissionConfig(
+        control=ControllerConfig(thrust_saturation=args.thrust_saturation),
         perception=perception,
         failed_thruster=None if args.fail_thruster is None else args.fail_thruster - 1,
         target_lost=None if args.lose_target is None else (args.lose_target, 20.0),
@@ -502,10 +528,11 @@ class Interrupted(KeyboardInterrupt):
 
 @contextlib.contextmanager
 def _sigterm_as_interrupt(received: list[int]):
-    """SIGTERM raises `Interrupted` where the command is; its number is also appended to
-    `received`, because a handler that raises inside a C call made through ctypes (PyOpenGL's
-    rendering) reaches Python as `ctypes.ArgumentError("argument 1: Interrupted: SIGTERM")`,
-    not as the exception it raised."""
+    """SIGTERM (and Ctrl-C's SIGINT, unless it is ignored) raises `Interrupted` where the
+    command is; its number is also appended to `received`, because a handler that raises
+    inside a C call made through ctypes (PyOpenGL's rendering) reaches Python as
+    `ctypes.ArgumentError("argument 1: Interrupted: SIGTERM")`, not as the exception it
+    raised (Python's own SIGINT handler arrives the same way, and left nothing to recognise)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -514,11 +541,15 @@ def _sigterm_as_interrupt(received: list[int]):
         received.append(signum)
         raise Interrupted(signum)
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, handler)}
+    # A SIGINT that is ignored (a background job of a shell without job control) stays so.
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, handler)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -534,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: outputs are left unfinished
         return _interrupted(where, getattr(exc, "signum", signal.SIGINT))
     except Exception as exc:
-        if received:  # SIGTERM, seen through whatever a C call turned it into
+        if received:  # SIGTERM or SIGINT, seen through whatever a C call turned it into
             return _interrupted(where, received[0])
         if isinstance(exc, (ValueError, OSError)):  # bad input (WeightsError is a ValueError)
             print(f"{where}: error: {_one_line(exc)}", file=sys.stderr)
@@ -578,6 +609,12 @@ def _train_config(args: argparse.Namespace, learner_overrides: dict):  # noqa: A
         replace_every=args.replace_every,
         velocity_input=args.velocity_input,
         learner_overrides=learner_overrides,
+        # Only a non-default plant goes into the run's config, which stays as it was otherwise.
+        control_overrides=(
+            {}
+            if args.thrust_saturation == "wrench"
+            else {"thrust_saturation": args.thrust_saturation}
+        ),
         # The two switches: TrainConfig's defaults unless given.
         **{
             k: v

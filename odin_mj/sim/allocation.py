@@ -56,6 +56,12 @@ def thrust_limits(model: mujoco.MjModel) -> np.ndarray:
     return np.minimum(-lower, upper)
 
 
+#: How the allocator scales a wrench it cannot deliver (ThrustAllocator, step 2): "wrench", one
+#: scale for the whole wrench (the default, every shipped result's plant); "group", one scale
+#: per thruster group (horizontal: surge, sway, yaw; vertical: heave, roll, pitch).
+SATURATION_MODES = ("wrench", "group")
+
+
 class ThrustAllocator:
     """Minimum-norm allocation that respects asymmetric limits and the dead band.
 
@@ -73,22 +79,36 @@ class ThrustAllocator:
        The wrench delivered is s w: its direction is kept, no axis is clipped into another,
        and the null space moves thrust off a thruster at its (smaller) reverse limit onto ones
        with room forwards. A group without a null space (a failed thruster) scales only.
+       With ``saturation="group"`` each group gets its own s instead (the groups act on
+       disjoint wrench axes, so each group's part of w keeps its direction): a saturated
+       surge no longer scales down the heave, roll and pitch of the vertical group.
     3. Dead band: each thrust t != 0 is commanded as t + sign(t) d, the inverse of the
        thrusters' dead band, so the thrust delivered is t exactly, however small.
 
     Marking a thruster failed removes its column and re-allocates.
     """
 
-    def __init__(self, model: mujoco.MjModel, dead_band: float = params.THRUST_DEAD_BAND) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        dead_band: float = params.THRUST_DEAD_BAND,
+        saturation: str = "wrench",
+    ) -> None:
         if not dead_band >= 0:
             raise ValueError(f"dead_band must be >= 0, got {dead_band}")
+        if saturation not in SATURATION_MODES:
+            raise ValueError(
+                f"saturation must be one of {list(SATURATION_MODES)}, got {saturation!r}"
+            )
+        self.saturation = saturation
         self.matrix = thrust_matrix(model)
         self.lower, self.upper = thrust_range(model)
         self.limits = np.minimum(-self.lower, self.upper)
         self.dead_band = float(dead_band)
         self._healthy = np.ones(names.N_THRUSTERS, dtype=bool)
         self._update()
-        #: Scale factor applied by the last call (1 when unsaturated).
+        #: Scale factor applied by the last call (1 when unsaturated; with
+        #: saturation="group" the smallest of the groups').
         self.last_scale = 1.0
 
     @property
@@ -136,7 +156,8 @@ class ThrustAllocator:
         # (n_i > 0: a0 = lower/n, b0 = upper/n; n_i < 0 the other way round), and the ones it
         # does not move (n_i = 0), which only scaling keeps within their limits.
         self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
-        self._fixed_list = [int(i) for group in fixed for i in group]
+        self._fixed_groups = [[int(i) for i in group] for group in fixed]
+        self._fixed_list = [i for group in self._fixed_groups for i in group]
         self._py_groups = []
         for idx, n in nulls:
             moves = [j for j in range(len(idx)) if n[j] != 0.0]
@@ -172,22 +193,47 @@ class ThrustAllocator:
         """Largest s in [0, 1] for which every group can keep s u0 + lam n within limits."""
         u0 = list(u0)
         s = self._ratio_scale(u0, self._fixed_list)
-        for idx, _, inv, a0, b0, still in self._py_groups:
-            if still:
-                s = min(s, self._ratio_scale(u0, still))
-            # Thruster i allows lam in [a0_i - s beta_i, b0_i - s beta_i] (beta = t/n); all
-            # the intervals meet iff (a0_i - b0_j) <= s (beta_i - beta_j) for every pair i, j.
-            # At s = 0 every pair holds (lower < 0 < upper); the pairs with beta_i < beta_j
-            # bound s from above.
-            beta = [u0[i] * v for i, v in zip(idx, inv, strict=True)]
-            for ai, bi in zip(a0, beta, strict=True):
-                for bj, b0j in zip(beta, b0, strict=True):
-                    den = bi - bj
-                    if den < -1e-15:
-                        r = (ai - b0j) / den
-                        if r < s:
-                            s = r
+        for group in self._py_groups:
+            s = min(s, self._group_scale(u0, group))
         return max(s, 0.0)
+
+    def _group_scale(self, u0: list[float], group: tuple) -> float:
+        """Largest s in [0, 1] for which some lam keeps the group's s u0 + lam n within limits
+        (may come out below 0 only by rounding; callers clip)."""
+        idx, _, inv, a0, b0, still = group
+        s = self._ratio_scale(u0, still) if still else 1.0
+        # Thruster i allows lam in [a0_i - s beta_i, b0_i - s beta_i] (beta = t/n); all the
+        # intervals meet iff (a0_i - b0_j) <= s (beta_i - beta_j) for every pair i, j. At
+        # s = 0 every pair holds (lower < 0 < upper); the pairs with beta_i < beta_j bound s
+        # from above.
+        beta = [u0[i] * v for i, v in zip(idx, inv, strict=True)]
+        for ai, bi in zip(a0, beta, strict=True):
+            for bj, b0j in zip(beta, b0, strict=True):
+                den = bi - bj
+                if den < -1e-15:
+                    r = (ai - b0j) / den
+                    if r < s:
+                        s = r
+        return s
+
+    def _scaled(self, u0: list[float]) -> list[float]:
+        """The thrusts s u0 of step 2 before the null space: one s for every thruster
+        (``saturation="wrench"``) or one per group; sets ``last_scale`` (the smallest)."""
+        if self.saturation == "wrench":
+            s = self._max_scale(u0)
+            self.last_scale = s
+            return [s * x for x in u0]
+        t = list(u0)
+        smallest = 1.0
+        groups = [(g[0] + g[5], self._group_scale(u0, g)) for g in self._py_groups]
+        groups += [(g, self._ratio_scale(u0, g)) for g in self._fixed_groups]
+        for ids, s in groups:
+            s = max(s, 0.0)
+            smallest = min(smallest, s)
+            for i in ids:
+                t[i] = s * u0[i]
+        self.last_scale = smallest
+        return t
 
     def thrusts(self, wrench: np.ndarray) -> np.ndarray:
         """Thrusts (N) that deliver `wrench` (body frame) within the limits, scaled at
@@ -204,9 +250,7 @@ class ThrustAllocator:
         if all(lo <= x <= hi for x, lo, hi in zip(u0, lower, upper, strict=True)):
             self.last_scale = 1.0  # within every limit as it is: lam = 0, minimum norm
             return u0
-        s = self._max_scale(u0)
-        self.last_scale = s
-        t = [s * x for x in u0]
+        t = self._scaled(u0)
         for idx, n, inv, a0, b0, _ in self._py_groups:
             tn = [t[i] * v for i, v in zip(idx, inv, strict=True)]
             lam_lo = max(a - x for a, x in zip(a0, tn, strict=True))

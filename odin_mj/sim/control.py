@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from odin_mj.sim import params
+from odin_mj.sim.allocation import SATURATION_MODES
 
 #: ODIN's maximum velocity (m/s). The paper (section V): 0.2 m/s is 60 % of it.
 MAX_SPEED_MPS = params.MAX_SPEED
@@ -108,6 +109,16 @@ class ControllerConfig:
     integral_limit_n: float = 15.0  #: anti-windup clamp of the integral force (N)
     kp_attitude: float = 30.0  #: N m per rad
     kd_attitude: float = 25.0  #: N m per rad/s
+    #: How thrust allocation saturates (odin_mj.sim.allocation.SATURATION_MODES): "wrench"
+    #: scales the whole wrench (every shipped result), "group" each thruster group on its own.
+    thrust_saturation: str = "wrench"
+
+    def __post_init__(self) -> None:
+        if self.thrust_saturation not in SATURATION_MODES:
+            raise ValueError(
+                f"thrust_saturation must be one of {list(SATURATION_MODES)}, "
+                f"got {self.thrust_saturation!r}"
+            )
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

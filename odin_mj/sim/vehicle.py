@@ -45,7 +45,7 @@ class Vehicle:
         self.physics = physics
         self.config = config
         self.controller = make_controller(controller, config)
-        self.allocator = ThrustAllocator(physics.model.ptr)
+        self.allocator = ThrustAllocator(physics.model.ptr, saturation=config.thrust_saturation)
         timestep = float(physics.model.opt.timestep)
         self.substeps = max(1, round(1.0 / (config.rate_hz * timestep)))
         self.control_period_s = self.substeps * timestep
