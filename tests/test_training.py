@@ -399,6 +399,75 @@ def test_validation_pick_takes_the_eligible_trial_closest_to_the_reference(tmp_p
         pick_main(["--reference", ref, str(tmp_path / "bad.json")])
 
 
+def test_validation_pick_assembles_each_learner_from_its_best_eligible_trial(tmp_path, capsys):
+    """training/validation_pick.py --assemble: x, y and z each from the eligible trial that
+    tracks that DOF best, obstacle avoidance from the one with the most clearance; a trial that
+    loses the target gives nothing, however well it tracks; a folder that does not load is a
+    clear error."""
+    from validation_pick import main as pick_main  # training/validation_pick.py
+
+    from odin_mj.apps.train import nql_config_for
+    from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+    from odin_mj.behavior.checkpoint import read_checkpoint
+
+    cfg = TrainConfig(behavior="mission", dof="all")
+    classes = {
+        "target-following": TargetFollowingBehavior,
+        "obstacle-avoidance": ObstacleAvoidanceBehavior,
+    }
+
+    def trial(k, visible=1.0, x=0.2, y=0.2, z=0.2, clearance=2.0):
+        folder = tmp_path / "run" / "trials" / f"trial_{k:02d}"
+        folder.mkdir(parents=True)
+        for name, cls in classes.items():
+            cls(nql_config_for(cfg, name), seed=10 + k, dofs=(0, 1, 2)).save(
+                folder / cls.weights_file
+            )
+        s = {"visible_worst_path": visible, "collisions": 0, "mean_jerk": 0.3}
+        s.update(rmse_free_x=x, rmse_free_y=y, rmse_free_z=z, min_clearance_worst_m=clearance)
+        path = tmp_path / f"t{k}.json"
+        bench = {"settings": {"weights": str(folder)}, "summary": {"hybrid": s}}
+        path.write_text(json.dumps(bench))
+        return str(path)
+
+    ref = tmp_path / "ref.json"
+    ref.write_text(
+        json.dumps(
+            {
+                "summary": {
+                    "hybrid": {
+                        m: 0.2 for m in ("rmse_free_x", "rmse_free_y", "rmse_free_z", "mean_jerk")
+                    }
+                }
+            }
+        )
+    )
+    evals = [
+        trial(0, x=0.1, clearance=2.5),  # x and obstacle avoidance
+        trial(1, y=0.1, z=0.15),  # y
+        trial(2, z=0.1),  # z
+        trial(3, visible=0.5, x=0.01, y=0.01, z=0.01, clearance=3.0),  # out
+    ]
+    out = tmp_path / "w"
+    assert pick_main(["--reference", str(ref), *evals, "--assemble", str(out)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    want = {"x": 0, "y": 1, "z": 2}
+    learners = read_checkpoint(out / TargetFollowingBehavior.weights_file)["learners"]
+    for dof, k in want.items():
+        folder = tmp_path / "run" / "trials" / f"trial_{k:02d}"
+        source = read_checkpoint(folder / TargetFollowingBehavior.weights_file)["learners"][dof]
+        for a, b in zip(learners[dof]["network"], source["network"], strict=True):
+            assert np.array_equal(a, b), dof
+        assert "replay" not in learners[dof]
+    oa = ObstacleAvoidanceBehavior.weights_file
+    assert (out / oa).read_bytes() == (tmp_path / "run/trials/trial_00" / oa).read_bytes()
+    TargetFollowingBehavior.load(out / TargetFollowingBehavior.weights_file)
+    (tmp_path / "run/trials/trial_01" / TargetFollowingBehavior.weights_file).write_bytes(b"x")
+    args = ["--reference", str(ref), *evals, "--assemble", str(tmp_path / "w2")]
+    assert pick_main(args) == 2
+    assert "validation_pick:" in capsys.readouterr().err
+
+
 def test_trial_history_reruns_a_trial_bitwise_and_describes_each_episode(tmp_path, capsys):
     """training/trial_history.py: the rerun, episode by episode, gives the run's own rewards,
     keeps every episode's checkpoint and describes its networks."""

@@ -9,29 +9,86 @@ reporting paths.
 
     python training/validation_pick.py --reference runs/eval/shipped/benchmark.json \
         runs/eval/trial-*/benchmark.json
+
+``--assemble OUT`` also writes a weights folder put together learner by learner from the
+eligible trials, as the separately trained weights are put together per DOF (there by the
+critic, here by the tuning paths): target following's x, y and z learner each from the trial
+with the lowest free-water RMSE of that DOF, obstacle avoidance from the trial with the largest
+worst clearance. Each benchmark names its trial's weights folder (``settings.weights``). Run the
+assembled folder on the same tuning paths and give its benchmark.json with the trials' to choose
+between it and the best whole trial (renders/learning/train-mission-group/per-learner/).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 from pathlib import Path
+
+from odin_mj.behavior.behaviors import (
+    DOF_NAMES,
+    ObstacleAvoidanceBehavior,
+    TargetFollowingBehavior,
+)
+from odin_mj.behavior.learner import WeightsError
 
 METRICS = ("rmse_free_x", "rmse_free_y", "rmse_free_z", "mean_jerk")
 
 
-def summary(path: Path, coordinator: str) -> dict:
+def read_benchmark(path: Path, coordinator: str) -> tuple[dict, str | None]:
+    """(the coordinator's summary, the weights folder it ran) of one benchmark.json."""
     try:
-        return json.loads(path.read_text())["summary"][coordinator]
-    except (OSError, ValueError, KeyError) as exc:
+        data = json.loads(path.read_text())
+        return data["summary"][coordinator], data.get("settings", {}).get("weights")
+    except (OSError, ValueError, KeyError, AttributeError) as exc:
         raise SystemExit(
             f"{path}: not a benchmark.json with coordinator {coordinator!r} ({exc!r})"
         ) from None
 
 
+def summary(path: Path, coordinator: str) -> dict:
+    return read_benchmark(path, coordinator)[0]
+
+
 def score(s: dict, ref: dict) -> float:
     return max(s[m] / ref[m] for m in METRICS)
+
+
+def per_learner_sources(eligible: list[tuple[Path, dict, str | None]]) -> dict[str, tuple]:
+    """For each target-following DOF the (benchmark, weights) with the lowest free-water RMSE of
+    that DOF, and for obstacle avoidance the one with the largest worst clearance."""
+    picks = {}
+    for dof in DOF_NAMES:
+        path, _, weights = min(eligible, key=lambda e: e[1][f"rmse_free_{dof}"])
+        picks[dof] = (path, weights)
+    path, _, weights = max(eligible, key=lambda e: e[1]["min_clearance_worst_m"])
+    picks["obstacle_avoidance"] = (path, weights)
+    return picks
+
+
+def assemble(picks: dict[str, tuple], out: Path) -> None:
+    """Write ``out``: one target-following file with each DOF's learner from its pick, the
+    obstacle-avoidance file of its pick. ``WeightsError`` if a file is missing, corrupt or the
+    learners do not fit together."""
+    tf = TargetFollowingBehavior.weights_file
+    oa = ObstacleAvoidanceBehavior.weights_file
+    for path, weights in picks.values():
+        if weights is None:
+            raise WeightsError(f"{path}: names no weights folder (settings.weights)")
+    base, meta = TargetFollowingBehavior.load(Path(picks[DOF_NAMES[0]][1]) / tf)
+    sources = {}
+    for d, dof in enumerate(DOF_NAMES):
+        donor, _ = TargetFollowingBehavior.load(Path(picks[dof][1]) / tf)
+        if d not in donor.learners or donor.config != base.config:
+            raise WeightsError(f"{picks[dof][1]}: no {dof} learner, or another learner config")
+        base.learners[d] = donor.learners[d]
+        sources[dof] = picks[dof][1]
+    ObstacleAvoidanceBehavior.load(Path(picks["obstacle_avoidance"][1]) / oa)  # it must load
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(Path(picks["obstacle_avoidance"][1]) / oa, out / oa)
+    base.save(out / tf, {**meta, "assembled_from": sources}, False)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,21 +97,40 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("evals", type=Path, nargs="+", help="one benchmark.json per trial")
     p.add_argument("--coordinator", default="hybrid")
     p.add_argument("--min-visible", type=float, default=0.95)
+    p.add_argument(
+        "--assemble",
+        type=Path,
+        metavar="OUT",
+        help="also write the weights put together learner by learner from the eligible trials",
+    )
     args = p.parse_args(argv)
     ref = summary(args.reference, args.coordinator)
     best = None
+    eligible = []
     for path in args.evals:
-        s = summary(path, args.coordinator)
-        eligible = s["visible_worst_path"] >= args.min_visible and s["collisions"] == 0
+        s, weights = read_benchmark(path, args.coordinator)
+        ok = s["visible_worst_path"] >= args.min_visible and s["collisions"] == 0
         value = score(s, ref)
         values = " ".join(f"{m}={s[m]:.3f}" for m in METRICS)
-        print(f"{path}: {'eligible' if eligible else 'out'} score {value:.2f} {values}")
-        if eligible and (best is None or value < best[1]):
-            best = (path, value)
+        print(f"{path}: {'eligible' if ok else 'out'} score {value:.2f} {values}")
+        if ok:
+            eligible.append((path, s, weights))
+            if best is None or value < best[1]:
+                best = (path, value)
     if best is None:
         print("no eligible trial", file=sys.stderr)
         return 1
     print(f"pick: {best[0]} (score {best[1]:.2f})")
+    if args.assemble is not None:
+        picks = per_learner_sources(eligible)
+        try:
+            assemble(picks, args.assemble)
+        except WeightsError as exc:
+            print(f"validation_pick: {exc}", file=sys.stderr)
+            return 2
+        for name, (path, weights) in picks.items():
+            print(f"assembled {name}: {weights} ({path})")
+        print(f"wrote {args.assemble}")
     return 0
 
 
