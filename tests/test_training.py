@@ -468,6 +468,52 @@ def test_validation_pick_assembles_each_learner_from_its_best_eligible_trial(tmp
     assert "validation_pick:" in capsys.readouterr().err
 
 
+def test_policy_signs_counts_the_states_where_a_learner_pushes_the_wrong_way(tmp_path, capsys):
+    """training/policy_signs.py: a learner pushing away from the obstacle on both sides scores
+    0, one pushing the same way on both sides 0.5 (it learnt one side), one pushing toward it
+    1; target following likewise toward the target; a corrupt file is a clear error."""
+    from policy_signs import main as signs_main  # training/policy_signs.py
+    from policy_signs import obstacle_signs, target_signs
+
+    from odin_mj.apps.train import nql_config_for
+    from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+
+    cfg = TrainConfig(behavior="mission", dof="all")
+    oa = ObstacleAvoidanceBehavior(nql_config_for(cfg, "obstacle-avoidance"), seed=1)
+    tf = TargetFollowingBehavior(nql_config_for(cfg, "target-following"), seed=1)
+    policies = {
+        0: lambda s: -np.sign(s[0]) * 0.6,  # away from the obstacle, toward the target's error
+        1: lambda s: 0.6,  # one way whatever the side
+        2: lambda s: np.sign(s[0]) * 0.6,  # toward the obstacle
+    }
+    for d, f in policies.items():
+        oa.learners[d].greedy = f
+        tf.learners[d].greedy = lambda s, f=f: -f(s)
+    o, t = obstacle_signs(oa), target_signs(tf)
+    assert [o[k]["wrong_share"] for k in "xyz"] == [0.0, 0.5, 1.0]
+    assert [t[k]["wrong_share"] for k in "xyz"] == [0.0, 0.5, 1.0]
+    assert min(o["y"]["wrong_at_m"]) > 0  # +0.6 pushes into an obstacle on the + side only
+    if tf.uses_own_velocity:  # ODIN moving away is swept too: twice the states
+        assert len(t["z"]["wrong_at_m"]) == 52
+
+    folder = tmp_path / "w"
+    folder.mkdir()
+    for b in (
+        ObstacleAvoidanceBehavior(nql_config_for(cfg, "obstacle-avoidance"), seed=2),
+        TargetFollowingBehavior(nql_config_for(cfg, "target-following"), seed=2),
+    ):
+        b.save(folder / b.weights_file)
+    out = tmp_path / "signs.json"
+    assert signs_main([str(folder), "--json", str(out)]) == 0
+    table = json.loads(out.read_text())[str(folder)]
+    assert set(table) == {"obstacle_avoidance", "target_following"}
+    assert all(0.0 <= v["wrong_share"] <= 1.0 for b in table.values() for v in b.values())
+    assert str(folder) in capsys.readouterr().out
+    (folder / TargetFollowingBehavior.weights_file).write_bytes(b"not a checkpoint")
+    assert signs_main([str(folder)]) == 2
+    assert "policy_signs:" in capsys.readouterr().err
+
+
 def test_trial_history_reruns_a_trial_bitwise_and_describes_each_episode(tmp_path, capsys):
     """training/trial_history.py: the rerun, episode by episode, gives the run's own rewards,
     keeps every episode's checkpoint and describes its networks."""

@@ -77,6 +77,11 @@ def assemble(picks: dict[str, tuple], out: Path) -> None:
     for path, weights in picks.values():
         if weights is None:
             raise WeightsError(f"{path}: names no weights folder (settings.weights)")
+        if not Path(weights).is_dir():
+            raise WeightsError(
+                f"{path}: its weights folder {weights} is not there (a relative one is read "
+                "from the current folder: run from the folder the benchmark ran in)"
+            )
     base, meta = TargetFollowingBehavior.load(Path(picks[DOF_NAMES[0]][1]) / tf)
     sources = {}
     for d, dof in enumerate(DOF_NAMES):
