@@ -25,22 +25,28 @@ from odin_mj.behavior.behaviors import DOF_NAMES, TargetFollowingBehavior
 from odin_mj.behavior.learner import WeightsError
 
 
-def swap(base: Path, source: Path, dof: str, out: Path) -> None:
-    """Write ``out``: ``base``'s weights with target following's ``dof`` learner from
-    ``source``; ``WeightsError`` if a file is missing or corrupt or the learners do not fit."""
-    cls, d = TargetFollowingBehavior, DOF_NAMES.index(dof)
+def swap(base: Path, sources: dict[str, Path], out: Path) -> None:
+    """Write ``out``: ``base``'s weights with target following's learner of each DOF in
+    ``sources`` ({dof: target_following.ckpt}) taken from that file; ``WeightsError`` if a file
+    is missing or corrupt or the learners do not fit."""
+    cls = TargetFollowingBehavior
+    if out.resolve() == base.resolve():
+        raise WeightsError(f"{out}: the output folder must not be the base folder")
     behavior, meta = cls.load(base / cls.weights_file)
-    donor, _ = cls.load(source)  # WeightsError names a file of another behavior
-    if d not in donor.learners or d not in behavior.learners:
-        raise WeightsError(f"{source} or {base}: no {dof} learner (one network per behavior?)")
-    if donor.config != behavior.config:
-        raise WeightsError(f"{source}: its learner config differs from {base}'s")
-    behavior.learners[d] = donor.learners[d]
+    for dof, source in sources.items():
+        d = DOF_NAMES.index(dof)
+        donor, _ = cls.load(source)  # WeightsError names a file of another behavior
+        if d not in donor.learners or d not in behavior.learners:
+            raise WeightsError(f"{source} or {base}: no {dof} learner (one network per behavior?)")
+        if donor.config != behavior.config:
+            raise WeightsError(f"{source}: its learner config differs from {base}'s")
+        behavior.learners[d] = donor.learners[d]
+        meta[f"{dof}_from"] = str(source)
     out.mkdir(parents=True, exist_ok=True)
     for other in base.glob("*.ckpt"):
         if other.name != cls.weights_file:
             shutil.copyfile(other, out / other.name)
-    behavior.save(out / cls.weights_file, {**meta, f"{dof}_from": str(source)}, False)
+    behavior.save(out / cls.weights_file, meta, False)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     try:
-        swap(args.base, args.source, args.dof, args.out)
+        swap(args.base, {args.dof: args.source}, args.out)
     except WeightsError as exc:
         print(f"swap_learner: {exc}", file=sys.stderr)
         return 2

@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
+
+from swap_learner import swap  # training/swap_learner.py
 
 from odin_mj.behavior.behaviors import (
     DOF_NAMES,
@@ -69,11 +70,9 @@ def per_learner_sources(eligible: list[tuple[Path, dict, str | None]]) -> dict[s
 
 
 def assemble(picks: dict[str, tuple], out: Path) -> None:
-    """Write ``out``: one target-following file with each DOF's learner from its pick, the
-    obstacle-avoidance file of its pick. ``WeightsError`` if a file is missing, corrupt or the
-    learners do not fit together."""
-    tf = TargetFollowingBehavior.weights_file
-    oa = ObstacleAvoidanceBehavior.weights_file
+    """Write ``out``: the obstacle-avoidance pick's folder with target following's x, y and z
+    learner each from its pick (``swap_learner.swap``). ``WeightsError`` if a folder is
+    missing, a file corrupt or the learners do not fit together."""
     for path, weights in picks.values():
         if weights is None:
             raise WeightsError(f"{path}: names no weights folder (settings.weights)")
@@ -82,18 +81,10 @@ def assemble(picks: dict[str, tuple], out: Path) -> None:
                 f"{path}: its weights folder {weights} is not there (a relative one is read "
                 "from the current folder: run from the folder the benchmark ran in)"
             )
-    base, meta = TargetFollowingBehavior.load(Path(picks[DOF_NAMES[0]][1]) / tf)
-    sources = {}
-    for d, dof in enumerate(DOF_NAMES):
-        donor, _ = TargetFollowingBehavior.load(Path(picks[dof][1]) / tf)
-        if d not in donor.learners or donor.config != base.config:
-            raise WeightsError(f"{picks[dof][1]}: no {dof} learner, or another learner config")
-        base.learners[d] = donor.learners[d]
-        sources[dof] = picks[dof][1]
-    ObstacleAvoidanceBehavior.load(Path(picks["obstacle_avoidance"][1]) / oa)  # it must load
-    out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(Path(picks["obstacle_avoidance"][1]) / oa, out / oa)
-    base.save(out / tf, {**meta, "assembled_from": sources}, False)
+    base = Path(picks["obstacle_avoidance"][1])
+    ObstacleAvoidanceBehavior.load(base / ObstacleAvoidanceBehavior.weights_file)  # must load
+    tf = TargetFollowingBehavior.weights_file
+    swap(base, {dof: Path(picks[dof][1]) / tf for dof in DOF_NAMES}, out)
 
 
 def main(argv: list[str] | None = None) -> int:
