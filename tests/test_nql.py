@@ -60,6 +60,8 @@ CONFIGS = [PAPER, SONQL, EVERYTHING]
 IDS = ["paper", "sonql", "everything"]
 # Unit recycling too (not in the torch comparison learner); a loose threshold so it fires.
 RECYCLING = dataclasses.replace(EVERYTHING, recycle_period=20, recycle_std=0.3)
+# The mirror-symmetric network (not in the torch comparison learner) with the replayed recipe.
+MIRROR = dataclasses.replace(EVERYTHING, mirror_symmetric=True)
 
 
 def random_transitions(n: int, seed: int = 1) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
@@ -307,6 +309,65 @@ def test_update_is_one_sgd_step_on_half_squared_td_error() -> None:
         np.testing.assert_allclose(p, (ref - PAPER.alpha * ref.grad).detach().numpy(), atol=1e-13)
 
 
+@needs_torch
+@pytest.mark.parametrize("gap", [0.0, 0.5])
+def test_mirror_symmetric_update_is_one_sgd_step_on_the_mirrored_mean(gap: float) -> None:
+    # Q(s, a) = (f(s, a) + f(-s, -a)) / 2; the step is SGD on 0.5 TD^2 through both halves,
+    # the bootstrap and the action gap taken on the symmetric Q too (no target network here).
+    cfg = NQLConfig.paper(mirror_symmetric=True, action_gap=gap)
+    learner = NeuralQLearner(2, cfg, seed=4)
+    s, a, r, s2 = np.array([0.4, 0.05]), 0.37, 1.0, np.array([0.2, -0.02])
+    reference = [torch.from_numpy(w).requires_grad_(True) for w in learner.weights()]
+    x = torch.tensor([[*s, a]], dtype=torch.float64)
+    q = 0.5 * (torch_forward(reference, x) + torch_forward(reference, -x))[0, 0]
+    assert float(q.detach()) == pytest.approx(learner.q(s, a), abs=1e-13)
+    assert learner.q(-s, -a) == pytest.approx(learner.q(s, a), abs=1e-13)
+    target = r + cfg.gamma * learner.q_values(s2).max()
+    target -= gap * (learner.q_values(s).max() - float(q.detach()))
+    (0.5 * (target - q) ** 2).backward()
+    td = learner.update(s, a, r, s2)
+    assert td == pytest.approx(float(target - q.detach()), abs=1e-6)
+    for p, ref in zip(learner.weights(), reference, strict=True):
+        np.testing.assert_allclose(p, (ref - cfg.alpha * ref.grad).detach().numpy(), atol=1e-7)
+
+
+def test_mirror_symmetric_learner_holds_one_sides_lesson_on_the_other() -> None:
+    # Transitions on one side only (error > 0), rewarded for pushing the error down. The plain
+    # network learns nothing about the other side; the mirror-symmetric one acts there as the
+    # mirror of what it learnt, Q(s, a) = Q(-s, -a) and greedy(-s) = -greedy(s).
+    rng = np.random.default_rng(3)
+    data = []
+    for _ in range(600):
+        s = np.array([rng.uniform(0.2, 3.0), rng.uniform(-0.3, 0.3)])
+        a = float(rng.uniform(-1, 1))
+        s2 = np.array([s[0] + 0.3 * a, a * 0.3])
+        data.append((s, a, 1.0 if abs(s2[0]) < abs(s[0]) else -1.0, s2))
+    plain_cfg = NQLConfig.sonql(hidden=(16, 16), action_gap=0.5)
+    mirror = NeuralQLearner(2, dataclasses.replace(plain_cfg, mirror_symmetric=True), seed=2)
+    plain = NeuralQLearner(2, plain_cfg, seed=2)
+    train(mirror, data)
+    train(plain, data)
+    probes = [np.array([rng.uniform(0.5, 3.0), rng.uniform(-0.3, 0.3)]) for _ in range(40)]
+    for s in probes:
+        np.testing.assert_allclose(mirror.q_values(-s), mirror.q_values(s)[::-1], atol=1e-5)
+        assert mirror.greedy(s) < 0 and mirror.greedy(-s) == pytest.approx(-mirror.greedy(s))
+        assert plain.greedy(s) < 0  # both learnt the side they saw
+    asymmetry = max(np.abs(plain.q_values(-s) - plain.q_values(s)[::-1]).max() for s in probes)
+    assert asymmetry > 0.1  # the plain network's other side is whatever its weights say
+
+
+def test_mirror_symmetric_is_checked() -> None:
+    with pytest.raises(ValueError, match="true or false"):
+        NQLConfig.sonql(mirror_symmetric="yes")
+    with pytest.raises(ValueError, match="per-DOF"):
+        NQLConfig.sonql(mirror_symmetric=True, network_per="behavior")
+    assert NQLConfig.from_dict(NQLConfig.sonql(mirror_symmetric=True).to_dict()).mirror_symmetric
+    # configs written before the field existed read as the plain network
+    old = NQLConfig.sonql().to_dict()
+    del old["mirror_symmetric"]
+    assert NQLConfig.from_dict(old) == NQLConfig.sonql()
+
+
 def test_update_accepts_applied_continuous_action_off_the_action_set() -> None:
     learner = NeuralQLearner(2, PAPER, seed=5)
     before = learner.q([0.5, 0.0], 0.337)
@@ -357,7 +418,7 @@ def test_same_seed_gives_identical_weights(cfg: NQLConfig) -> None:
     assert not np.array_equal(a.weights()[0], c.weights()[0])
 
 
-@pytest.mark.parametrize("cfg", [*CONFIGS, RECYCLING], ids=[*IDS, "recycling"])
+@pytest.mark.parametrize("cfg", [*CONFIGS, RECYCLING, MIRROR], ids=[*IDS, "recycling", "mirror"])
 def test_resume_from_checkpoint_equals_uninterrupted_run(cfg: NQLConfig, tmp_path: Path) -> None:
     data = random_transitions(300)
     straight = NeuralQLearner(2, cfg, 9)

@@ -289,7 +289,32 @@ class NQLConfig:
     DOF selector input (``odin_mj.behavior.factored``, which says why factored and not a joint
     set)."""
 
+    mirror_symmetric: bool = False
+    """Build the mirror symmetry of one DOF into the network: Q(s, a) = Q(-s, -a), computed as
+    (f(s, a) + f(-s, -a)) / 2 with f the MLP above (the same weights at both inputs), and
+    learnt by backpropagation through both halves. Off in the paper and in every shipped
+    result.
+
+    Why (not in the paper): every DOF's critic scores |error| (Table II) or |x_o| (Table I),
+    its state inputs are errors and velocities along that DOF and its action a velocity along
+    it, so mirroring the DOF (s -> -s, a -> -a) leaves its task unchanged wherever the
+    vehicle's velocity response is symmetric: exact for surge and sway (the horizontal
+    thrusters mirror into each other), approximate for heave, where buoyancy and the
+    thrusters' weaker reverse are left to the velocity controller. A plain network learns
+    each side only from the side's own samples: in the mission, learners that met walls on
+    one side only learnt obstacle avoidance one-sided (docs/results.md, "Learnt together").
+    The symmetric network learns from the real transitions alone (no mirrored sample is
+    stored or replayed); what one side teaches holds for the other by construction, as in
+    MDP homomorphic networks (van der Pol et al. 2020). Twice the network rows per update.
+    Per-DOF learners only (``network_per`` "dof")."""
+
     def __post_init__(self) -> None:
+        if not isinstance(self.mirror_symmetric, bool):
+            raise ValueError(
+                f"mirror_symmetric must be true or false, got {self.mirror_symmetric!r}"
+            )
+        if self.mirror_symmetric and self.network_per != "dof":
+            raise ValueError("mirror_symmetric is for the per-DOF learners (network_per 'dof')")
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             raise ValueError(
                 f"hidden must be a non-empty tuple of positive ints, got {self.hidden}"
@@ -524,6 +549,8 @@ class NeuralQLearner:
     def q(self, state: Any, action: float) -> float:
         """Q(state, action) for one continuous action in [-1, 1] (float64, the gradient path)."""
         x = np.append(self._scaled(state), np.clip(action, -1.0, 1.0))[None, :]
+        if self.config.mirror_symmetric:
+            return float(self._q_rows(self._params, x)[0]) * self.config.q_scale
         return float(self._net.forward(self._params, x)[-1][0, 0]) * self.config.q_scale
 
     def greedy(self, state: Any) -> float:
@@ -556,6 +583,9 @@ class NeuralQLearner:
                 self._form_online = self._net.action_set_form(self._params)
             form = self._form_online
         q = self._net.q_action_set(form, states, self._action_col)
+        if self.config.mirror_symmetric:  # f(-s, -a) for the same actions a, exactly negated
+            q += self._net.q_action_set(form, -states, -self._action_col)
+            q *= 0.5
         if self.config.q_scale != 1.0:
             q *= self.config.q_scale
         return q
@@ -579,17 +609,31 @@ class NeuralQLearner:
         cfg = self.config
         targets = rewards + cfg.gamma * self._next_values(next_states)
 
-        acts = self._net.forward(self._params, x)
-        q_sa = acts[-1][:, 0] * cfg.q_scale
+        rows = _mirrored_rows(x) if cfg.mirror_symmetric else x
+        acts = self._net.forward(self._params, rows)
+        q_out = acts[-1][:, 0]
+        if cfg.mirror_symmetric:  # each sample's rows (s, a) and (-s, -a), averaged
+            q_out = 0.5 * (q_out[0::2] + q_out[1::2])
+        q_sa = q_out * cfg.q_scale
         if cfg.action_gap:
             states_now = x[:, :-1]
             if self._target is None:
                 v_now, q_ref = self._q_all(states_now).max(axis=1), q_sa
             else:  # the gap is measured on the target network, as the bootstrap is
                 v_now = self._q_all(states_now, target=True).max(axis=1)
-                q_ref = self._net.output(self._target, x) * cfg.q_scale
+                q_ref = self._q_rows(self._target, x) * cfg.q_scale
             targets = targets - cfg.action_gap * (v_now - q_ref)
+        if cfg.mirror_symmetric:
+            return self._descend(acts, targets - q_sa, rows_per_sample=2, row_weight=0.5)
         return self._descend(acts, targets - q_sa)
+
+    def _q_rows(self, params: list[np.ndarray], x: np.ndarray) -> np.ndarray:
+        """The network's output (B,) for input rows x (scaled state, action), float64: f(x),
+        or (f(x) + f(-x)) / 2 with ``mirror_symmetric``."""
+        if not self.config.mirror_symmetric:
+            return self._net.output(params, x)
+        q = self._net.output(params, _mirrored_rows(x))
+        return 0.5 * (q[0::2] + q[1::2])
 
     def _next_values(self, next_states: np.ndarray) -> np.ndarray:
         """The bootstrap value of each scaled next state (B,): max_a' Q(s', a') from the
@@ -606,14 +650,22 @@ class NeuralQLearner:
             v_next = (1.0 - cfg.epsilon) * v_next + cfg.epsilon * q_next.mean(axis=1)
         return v_next
 
-    def _descend(self, acts: list[np.ndarray], td: np.ndarray, rows_per_sample: int = 1):  # noqa: ANN202
+    def _descend(  # noqa: ANN202
+        self,
+        acts: list[np.ndarray],
+        td: np.ndarray,
+        rows_per_sample: int = 1,
+        row_weight: float = 1.0,
+    ):
         """One optimiser step on L = mean over samples of 0.5 TD^2 (a Huber loss with
         ``td_clip``) from ``forward``'s activations, each sample's dL/dQ carried by its
-        ``rows_per_sample`` consecutive network rows; then the target network. ``td`` is in
-        Q's units, the loss in the network's (``q_scale``). Returns td."""
+        ``rows_per_sample`` consecutive network rows, each row's output weighing
+        ``row_weight`` in the sample's Q (1 for a sum, 1/2 for the mirrored mean); then the
+        target network. ``td`` is in Q's units, the loss in the network's (``q_scale``).
+        Returns td."""
         cfg = self.config
         td_grad = td if cfg.td_clip is None else np.clip(td, -cfg.td_clip, cfg.td_clip)
-        scale = -1.0 / (len(td) * cfg.q_scale)
+        scale = -row_weight / (len(td) * cfg.q_scale)
         dloss = np.repeat(td_grad * scale, rows_per_sample)[:, None]
         saturation = None
         if cfg.saturation_penalty:
@@ -820,6 +872,15 @@ class NeuralQLearner:
         data = read_checkpoint(path)
         learner = cls.from_checkpoint(data, expected_config, source=str(path))
         return learner, dict(data.get("metadata", {}))
+
+
+def _mirrored_rows(x: np.ndarray) -> np.ndarray:
+    """Network input rows (B, n) -> (2B, n): each row followed by its negation (the mirrored
+    state and action, ``NQLConfig.mirror_symmetric``)."""
+    rows = np.empty((2 * len(x), x.shape[1]))
+    rows[0::2] = x
+    np.negative(x, out=rows[1::2])
+    return rows
 
 
 def replayed_update(
