@@ -356,6 +356,15 @@ def test_mirror_symmetric_learner_holds_one_sides_lesson_on_the_other() -> None:
     assert asymmetry > 0.1  # the plain network's other side is whatever its weights say
 
 
+@pytest.mark.parametrize("table", ["target_following", "obstacle_avoidance"])
+def test_sonql_mirror_is_sonql_gap_with_the_mirror_symmetric_network(table: str) -> None:
+    from odin_mj.behavior.presets import learner_config
+
+    mirror = learner_config("sonql-mirror", table)
+    assert mirror == learner_config("sonql-gap", table, mirror_symmetric=True)
+    assert mirror.mirror_symmetric and not learner_config("sonql-gap", table).mirror_symmetric
+
+
 def test_mirror_symmetric_is_checked() -> None:
     with pytest.raises(ValueError, match="true or false"):
         NQLConfig.sonql(mirror_symmetric="yes")

@@ -35,6 +35,11 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   instead of being renewed once lost (``sonql-recycle``). Tuned on seed 100 only (8 of 8
   trials >= 900 from episode 5, mean 967; renders/learning/table2-tuning/README.md, round 6),
   reported on seeds 0, 1 and 2 (docs/results.md).
+- ``sonql-mirror``: ``sonql-gap`` with every network mirror-symmetric along its DOF
+  (``NQLConfig.mirror_symmetric``: Q(s, a) = Q(-s, -a)). The recipe of ``train mission`` on
+  which no trial of two seeds declared before running lost the target (docs/results.md,
+  "Every behavior at once"); identical to ``--learner sonql-gap --learner-set
+  mirror_symmetric=true``, which those runs used.
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
 target error re-places the vehicle, are training settings (``TrainConfig``), not presets.
@@ -71,6 +76,9 @@ SATURATION = {"saturation_penalty": 0.01, "saturation_margin": 3.0}
 LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     "sonql-gap": lambda table, **o: NQLConfig.sonql(
         table, **{"hidden": WIDE_HIDDEN, **GAP_OVERRIDES, **o}
+    ),
+    "sonql-mirror": lambda table, **o: NQLConfig.sonql(
+        table, **{"hidden": WIDE_HIDDEN, **GAP_OVERRIDES, "mirror_symmetric": True, **o}
     ),
     "sonql-wide": lambda table, **o: NQLConfig.sonql(table, **{"hidden": WIDE_HIDDEN, **o}),
     "sonql": lambda table, **o: NQLConfig.sonql(table, **o),
