@@ -37,9 +37,9 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   reported on seeds 0, 1 and 2 (docs/results.md).
 - ``sonql-mirror``: ``sonql-gap`` with every network mirror-symmetric along its DOF
   (``NQLConfig.mirror_symmetric``: Q(s, a) = Q(-s, -a)). The recipe of ``train mission`` on
-  which no trial of two seeds declared before running lost the target (docs/results.md,
+  which no trial of three seeds declared before running lost the target (docs/results.md,
   "Every behavior at once"); identical to ``--learner sonql-gap --learner-set
-  mirror_symmetric=true``, which those runs used.
+  mirror_symmetric=true``, which seeds 6 and 7 used (seed 8 used the preset).
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
 target error re-places the vehicle, are training settings (``TrainConfig``), not presets.
