@@ -543,10 +543,15 @@ def _with_dormant_unit(cfg: NQLConfig, layer: int, unit: int) -> NeuralQLearner:
     return learner
 
 
+@pytest.mark.parametrize("mirror", [False, True])
 @pytest.mark.parametrize("unit", ["logistic", "tanh"])
 @pytest.mark.parametrize("layer", [0, 1])
-def test_recycling_renews_a_dormant_unit_and_keeps_the_function(unit: str, layer: int) -> None:
-    cfg = NQLConfig.paper(replay_size=200, recycle_period=10, hidden_activation=unit)
+def test_recycling_renews_a_dormant_unit_and_keeps_the_function(
+    unit: str, layer: int, mirror: bool
+) -> None:
+    cfg = NQLConfig.paper(
+        replay_size=200, recycle_period=10, hidden_activation=unit, mirror_symmetric=mirror
+    )
     learner = _with_dormant_unit(cfg, layer, unit=1)
     states = learner._replay.states[:150]
     q_before, before = learner._q_all(states), learner.weights()

@@ -549,9 +549,7 @@ class NeuralQLearner:
     def q(self, state: Any, action: float) -> float:
         """Q(state, action) for one continuous action in [-1, 1] (float64, the gradient path)."""
         x = np.append(self._scaled(state), np.clip(action, -1.0, 1.0))[None, :]
-        if self.config.mirror_symmetric:
-            return float(self._q_rows(self._params, x)[0]) * self.config.q_scale
-        return float(self._net.forward(self._params, x)[-1][0, 0]) * self.config.q_scale
+        return float(self._q_rows(self._params, x)[0]) * self.config.q_scale
 
     def greedy(self, state: Any) -> float:
         """The action of the finite set that maximises Q(state, a) (Fig. 4 (b))."""
@@ -609,8 +607,7 @@ class NeuralQLearner:
         cfg = self.config
         targets = rewards + cfg.gamma * self._next_values(next_states)
 
-        rows = _mirrored_rows(x) if cfg.mirror_symmetric else x
-        acts = self._net.forward(self._params, rows)
+        acts = self._net.forward(self._params, self._evaluated_rows(x))
         q_out = acts[-1][:, 0]
         if cfg.mirror_symmetric:  # each sample's rows (s, a) and (-s, -a), averaged
             q_out = 0.5 * (q_out[0::2] + q_out[1::2])
@@ -630,10 +627,13 @@ class NeuralQLearner:
     def _q_rows(self, params: list[np.ndarray], x: np.ndarray) -> np.ndarray:
         """The network's output (B,) for input rows x (scaled state, action), float64: f(x),
         or (f(x) + f(-x)) / 2 with ``mirror_symmetric``."""
-        if not self.config.mirror_symmetric:
-            return self._net.output(params, x)
-        q = self._net.output(params, _mirrored_rows(x))
-        return 0.5 * (q[0::2] + q[1::2])
+        q = self._net.output(params, self._evaluated_rows(x))
+        return 0.5 * (q[0::2] + q[1::2]) if self.config.mirror_symmetric else q
+
+    def _evaluated_rows(self, x: np.ndarray) -> np.ndarray:
+        """Input rows (scaled state, action) -> the rows the network evaluates for them: x,
+        or each row followed by its mirror (-s, -a) with ``mirror_symmetric``."""
+        return _mirrored_rows(x) if self.config.mirror_symmetric else x
 
     def _next_values(self, next_states: np.ndarray) -> np.ndarray:
         """The bootstrap value of each scaled next state (B,): max_a' Q(s', a') from the
@@ -685,8 +685,10 @@ class NeuralQLearner:
         return self._network_rows(rp.states[idx], rp.actions[idx])
 
     def _network_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Database samples (scaled states, applied actions) -> the network's input rows."""
-        return np.column_stack([states, actions])
+        """Database samples (scaled states, applied actions) -> the network's input rows
+        (with ``mirror_symmetric`` the mirrored rows too: the units are measured, and recycled,
+        over every row the network evaluates)."""
+        return self._evaluated_rows(np.column_stack([states, actions]))
 
     def _deviation_and_slope(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per unit of a hidden layer's outputs `h` (samples x units): the output's standard
