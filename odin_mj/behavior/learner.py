@@ -617,7 +617,7 @@ class NeuralQLearner:
             if self._target is None:
                 v_now, q_ref = self._q_all(states_now).max(axis=1), q_sa
             else:  # the gap is measured on the target network, as the bootstrap is
-                v_now = self._q_all(states_now, target=True).max(axis=1)
+                v_now = np.maximum.reduce(self._q_all(states_now, target=True), axis=1)
                 q_ref = self._q_rows(self._target, x) * cfg.q_scale
             targets = targets - cfg.action_gap * (v_now - q_ref)
         if cfg.mirror_symmetric:
@@ -645,7 +645,7 @@ class NeuralQLearner:
             best = np.argmax(self._q_all(next_states), axis=1)
             v_next = q_next[np.arange(len(best)), best]
         else:
-            v_next = q_next.max(axis=1)
+            v_next = np.maximum.reduce(q_next, axis=1)  # .max(axis=1) without its wrapper
         if cfg.bootstrap == "expected":  # the epsilon-greedy policy's own value
             v_next = (1.0 - cfg.epsilon) * v_next + cfg.epsilon * q_next.mean(axis=1)
         return v_next

@@ -216,7 +216,7 @@ class MLP:
         +-m pays (|z| - m)^2."""
         delta = dloss_dq
         for i in reversed(range(self.n_layers)):
-            np.sum(delta, axis=0, out=grads[2 * i + 1])
+            np.add.reduce(delta, axis=0, out=grads[2 * i + 1])  # np.sum without its wrapper
             np.matmul(delta.T, acts[i], out=grads[2 * i])
             if i > 0:
                 h = acts[i]
@@ -233,10 +233,11 @@ class MLP:
         """A hidden layer's pre-activations from its outputs (the unit's inverse; outputs
         within 1e-15 of the range's ends read as there, |z| <= ~35)."""
         eps = 1e-15
+        # np.minimum(np.maximum(...)) is np.clip, value for value, without its wrapper.
         if self.logistic:
-            h = np.clip(h, eps, 1.0 - eps)
+            h = np.minimum(np.maximum(h, eps), 1.0 - eps)
             return np.log(h) - np.log1p(-h)
-        return np.arctanh(np.clip(h, -1.0 + eps, 1.0 - eps))
+        return np.arctanh(np.minimum(np.maximum(h, -1.0 + eps), 1.0 - eps))
 
     def saturation_penalty(self, acts: list[np.ndarray], margin: float) -> np.ndarray:
         """Per row of ``forward``'s activations: the sum over hidden units of

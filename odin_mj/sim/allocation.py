@@ -12,6 +12,8 @@ t + sign(t) d for a thrust t.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -245,6 +247,10 @@ class ThrustAllocator:
         wrench = np.asarray(wrench, dtype=float)
         if wrench.shape != (6,) or not np.isfinite(wrench).all():
             raise ValueError(f"wrench must be 6 finite values, got {wrench!r}")
+        return self._thrusts_of(wrench)
+
+    def _thrusts_of(self, wrench: np.ndarray) -> list[float]:
+        """`_thrust_values` of a checked wrench (a float array of 6 finite values)."""
         u0 = (self._pinv @ wrench).tolist()
         lower, upper = self._lower_list, self._upper_list
         if all(lo <= x <= hi for x, lo, hi in zip(u0, lower, upper, strict=True)):
@@ -270,12 +276,20 @@ class ThrustAllocator:
     def command_values(self, wrench: np.ndarray) -> list[float]:
         """`allocate` as eight Python floats (what the low-level loop hands the physics each
         controller period, without building arrays in between)."""
+        return self._commands_of(self._thrust_values(wrench))
+
+    def command_list(self, wrench: list[float]) -> list[float]:
+        """`command_values` of a wrench given as six Python floats (the controllers'
+        `wrench_values`): the low-level loop's per-tick path, the same numbers."""
+        if len(wrench) != 6 or not all(map(math.isfinite, wrench)):
+            raise ValueError(f"wrench must be 6 finite values, got {wrench!r}")
+        return self._commands_of(self._thrusts_of(np.array(wrench)))
+
+    def _commands_of(self, thrusts: list[float]) -> list[float]:
+        """Thrusts (N) -> thruster commands: the dead band inverted, t + sign(t) d."""
         d = self.dead_band
         # No command for a thrust that is zero but for rounding.
-        return [
-            x + d if x > 1e-12 else x - d if x < -1e-12 else 0.0
-            for x in self._thrust_values(wrench)
-        ]
+        return [x + d if x > 1e-12 else x - d if x < -1e-12 else 0.0 for x in thrusts]
 
     def wrench(self, thrust: np.ndarray) -> np.ndarray:
         """Body wrench that `thrust` (N, delivered thrusts, not commands) produces through

@@ -140,6 +140,19 @@ class VelocityController:
     def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
         raise NotImplementedError
 
+    def wrench_values(
+        self, setpoint: list[float], velocity: list[float], orientation: np.ndarray
+    ) -> list[float]:
+        """`wrench` as six Python floats, for the low-level loop's per-tick path
+        (`Vehicle.advance`): ``setpoint`` already checked (`checked_setpoint_values`),
+        ``velocity`` the six body rates (u, v, w, p, q, r), ``orientation`` the unit
+        quaternion (w, x, y, z). The same numbers as `wrench`; this default builds the
+        `VehicleState` and calls it."""
+        state = VehicleState(
+            np.array(velocity[:3]), np.array(velocity[3:]), np.array(orientation, dtype=float)
+        )
+        return self.wrench(np.array(setpoint), state).tolist()
+
 
 class PIDVelocityController(VelocityController):
     """PI velocity loops (body axes) and a PD attitude/heading loop: the baseline."""
@@ -191,9 +204,16 @@ class AdaptiveVelocityController(VelocityController):
         return np.array(self._theta)
 
     def wrench(self, setpoint_body: np.ndarray, state: VehicleState) -> np.ndarray:
-        c = self.config
-        sp = checked_setpoint_values(setpoint_body, c.max_speed_mps)
-        mujoco.mju_subQuat(self._att, self._desired, np.asarray(state.orientation_world, float))
+        sp = checked_setpoint_values(setpoint_body, self.config.max_speed_mps)
+        vel = state.velocity_body.tolist() + state.angular_velocity_body.tolist()
+        return np.array(self.wrench_values(sp, vel, state.orientation_world))
+
+    def wrench_values(
+        self, setpoint: list[float], velocity: list[float], orientation: np.ndarray
+    ) -> list[float]:
+        """The law itself, on Python floats (see `VelocityController.wrench_values`)."""
+        c, sp, vel = self.config, setpoint, velocity
+        mujoco.mju_subQuat(self._att, self._desired, np.asarray(orientation, float))
         # A first-order reference model smooths set-point steps, so the inertia term sees a
         # bounded reference acceleration instead of a one-tick spike.
         gain, v_ref = self._ref_gain, self._v_ref
@@ -201,7 +221,6 @@ class AdaptiveVelocityController(VelocityController):
             v_ref[i] += (sp[i] - v_ref[i]) * gain
         lam = c.lambda_attitude
         ref = v_ref + [lam * a for a in self._att.tolist()]  # reference velocities
-        vel = state.velocity_body.tolist() + state.angular_velocity_body.tolist()
         dt, sigma = self.dt, c.sigma
         tau = [0.0] * 6
         for i, (r, v, r0, k, gamma, theta) in enumerate(
@@ -216,7 +235,7 @@ class AdaptiveVelocityController(VelocityController):
             for j in range(4):
                 theta[j] += dt * (gamma[j] * phi[j] * s - sigma * theta[j])
         self._prev_ref = ref
-        return np.array(tau)
+        return tau
 
 
 CONTROLLERS = {"adaptive": AdaptiveVelocityController, "pid": PIDVelocityController}

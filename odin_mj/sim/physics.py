@@ -174,8 +174,9 @@ class OdinPhysics(dm_mujoco.Physics):
 
     def _may_reach_surface(self, nstep: int) -> bool:
         """Whether the hull top could break the surface within `nstep` steps (with margin)."""
-        top = float(self.data.qpos[2]) + self._hull_radius
-        reach = abs(float(self.data.qvel[2])) * nstep * float(self.model.ptr.opt.timestep)
+        d = self.data.ptr
+        top = float(d.qpos[2]) + self._hull_radius
+        reach = abs(float(d.qvel[2])) * nstep * float(self.model.ptr.opt.timestep)
         return self._at_surface or top + reach + 0.05 > WATER_SURFACE_Z
 
     def step_physics(self, nstep: int = 1) -> None:
@@ -189,22 +190,25 @@ class OdinPhysics(dm_mujoco.Physics):
         and drag of the submerged part (`_apply_surface`); plain MuJoCo keeps the full
         buoyancy at any height.
         """
-        m = self.model.ptr
+        m, d = self.model.ptr, self.data.ptr
         flags = m.opt.disableflags
         m.opt.disableflags = flags | _SENSOR_OFF
         try:
             if self._may_reach_surface(nstep):
                 for _ in range(nstep):
                     self._apply_surface()
-                    mujoco.mj_step(m, self.data.ptr)
+                    mujoco.mj_step(m, d)
                 self._apply_surface()
             else:
-                mujoco.mj_step(m, self.data.ptr, nstep)
+                mujoco.mj_step(m, d, nstep)
         finally:
             m.opt.disableflags = flags
         self._sensor_stale = True
-        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
-            raise PhysicsError(f"non-finite state at t = {self.data.time:.3f} s")
+        # A sum of floats is finite iff every term is (short of an overflow past 1e308, far
+        # beyond the 1e10 at which MuJoCo itself resets a diverging state): a Python sum of
+        # the 13 values, a fifth of the cost of isfinite arrays and their all().
+        if not math.isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist())):
+            raise PhysicsError(f"non-finite state at t = {d.time:.3f} s")
 
     def step(self, nstep: int = 1) -> None:
         """dm_control's entry point: advance `nstep` MuJoCo steps.
@@ -261,6 +265,17 @@ class OdinPhysics(dm_mujoco.Physics):
     def velocity_body(self) -> np.ndarray:
         """Linear velocity of the hull centre in the body frame (u, v, w; m/s)."""
         return self.rotation_world().T @ self.data.qvel[0:3]
+
+    def rates_body(self) -> tuple[list[float], np.ndarray]:
+        """What the velocity controller measures, for the low-level loop's per-tick path:
+        the six body rates (u, v, w, p, q, r) as Python floats, the same numbers as
+        `velocity_body` and `angular_velocity_body`, and the orientation quaternion (a view
+        of qpos: read it before the next step)."""
+        d = self.data.ptr
+        mat = np.empty(9)
+        mujoco.mju_quat2Mat(mat, d.qpos[3:7])
+        qvel = d.qvel
+        return (mat.reshape(3, 3).T @ qvel[0:3]).tolist() + qvel[3:6].tolist(), d.qpos[3:7]
 
     def angular_velocity_body(self) -> np.ndarray:
         """Angular velocity in the body frame (p, q, r; rad/s): the ball joint's rates."""
@@ -321,11 +336,15 @@ class OdinPhysics(dm_mujoco.Physics):
         values = np.asarray(command, dtype=float)
         if values.shape != (names.N_THRUSTERS,):
             raise ValueError(f"thrust must be 8 finite values in newtons, got {command!r}")
-        values = values.tolist()
-        if not all(map(math.isfinite, values)):
-            raise ValueError(f"thrust must be 8 finite values in newtons, got {command!r}")
+        self.set_thrust_values(values.tolist())
+
+    def set_thrust_values(self, values: list[float]) -> None:
+        """`set_thrust` of eight Python floats (what `ThrustAllocator.command_list` returns:
+        the low-level loop's per-tick path)."""
+        if len(values) != names.N_THRUSTERS or not all(map(math.isfinite, values)):
+            raise ValueError(f"thrust must be 8 finite values in newtons, got {values!r}")
         d = params.THRUST_DEAD_BAND
-        self.data.ctrl[self._actuators] = [_dead_band(c, d) for c in values]
+        self.data.ptr.ctrl[self._actuators] = [_dead_band(c, d) for c in values]
 
     def thruster_forces(self) -> np.ndarray:
         """Thrust each thruster delivers now (N), after its first-order lag and any failure."""
@@ -362,7 +381,7 @@ class OdinPhysics(dm_mujoco.Physics):
 
     def set_target_position_world(self, position: np.ndarray) -> None:
         """Place the (kinematic, mocap) target at `position` in the world frame (m)."""
-        self.data.mocap_pos[self._target_mocap] = position
+        self.data.ptr.mocap_pos[self._target_mocap] = position
         self._sensor_stale = True
 
     def target_position_body(self) -> np.ndarray:

@@ -9,7 +9,8 @@ set-point for a while (the rollout and the controller tests). Everything above t
 (behaviors, coordinators) only commands velocities.
 
 The chain, top to bottom, is the only way the simulation advances: `OdinPhysics.step` ->
-`Vehicle.advance` -> `Vehicle.control_step` -> `OdinPhysics.step_physics` (the one `mj_step`).
+`Vehicle.advance` -> `Vehicle._tick` (what `control_step` runs, the set-point checked once a
+behavior period) -> `OdinPhysics.step_physics` (the one `mj_step`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,12 @@ from typing import Protocol
 import numpy as np
 
 from odin_mj.sim.allocation import ThrustAllocator
-from odin_mj.sim.control import ControllerConfig, VehicleState, checked_setpoint, make_controller
+from odin_mj.sim.control import (
+    ControllerConfig,
+    checked_setpoint,
+    checked_setpoint_values,
+    make_controller,
+)
 from odin_mj.sim.physics import OdinPhysics
 
 
@@ -77,10 +83,19 @@ class Vehicle:
 
     def control_step(self) -> None:
         """One controller period: measure, control, allocate, then step the physics."""
-        state = VehicleState.from_physics(self.physics)
-        wrench = self.controller.wrench(self.setpoint_body, state)
-        self.physics.set_thrust(self.allocator.command_values(wrench))
-        self.physics.step_physics(self.substeps)
+        self._tick(checked_setpoint_values(self.setpoint_body, self.config.max_speed_mps))
+
+    def _tick(self, setpoint: list[float]) -> None:
+        """`control_step` for a checked set-point (`advance` checks it once a behavior period,
+        not every tick). The per-tick forms of the same steps, on Python floats: the body rates
+        (`OdinPhysics.rates_body`, as `VehicleState.from_physics` reads them), the controller's
+        `wrench_values`, the allocator's `command_list` and `set_thrust_values`, the same
+        numbers as `wrench`, `command_values` and `set_thrust` (tests/test_vehicle.py)."""
+        physics = self.physics
+        velocity, orientation = physics.rates_body()
+        wrench = self.controller.wrench_values(setpoint, velocity, orientation)
+        physics.set_thrust_values(self.allocator.command_list(wrench))
+        physics.step_physics(self.substeps)
 
     def advance(self, nstep: int) -> None:
         """Advance `nstep` MuJoCo steps (whole controller periods) holding `setpoint_body`.
@@ -98,13 +113,15 @@ class Vehicle:
         if self.target_schedule is not None:
             offsets = self.control_period_s * np.arange(ticks)
             targets = self.target_schedule.positions(float(self.physics.data.time), offsets)
+        setpoint = checked_setpoint_values(self.setpoint_body, self.config.max_speed_mps)
+        physics = self.physics
         for k in range(ticks):
             if targets is not None:
-                self.physics.set_target_position_world(targets[k])
+                physics.set_target_position_world(targets[k])
             if self.current is not None:
-                self.physics.set_current_world(self.current.step(self.control_period_s))
-            self.control_step()
-            touching = self.physics.pool_contacts() > 0
+                physics.set_current_world(self.current.step(self.control_period_s))
+            self._tick(setpoint)
+            touching = physics.pool_contacts() > 0
             if touching and not self._in_contact:
                 self.contact_events += 1
             self._in_contact = touching
