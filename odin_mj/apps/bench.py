@@ -212,24 +212,60 @@ def bench_training(iterations: int = 200, make_behavior=None) -> dict:  # noqa: 
     t0 = time.perf_counter()
     training.run_episode(cfg, env, behavior, np.random.default_rng(0))
     total = time.perf_counter() - t0
-    floor_s = _training_floor_s(env, periods=max(10, min(100, iterations)))
+    floor_s, physics_s, frame_s = _training_floor_s(env, periods=max(10, min(100, iterations)))
     env.task.close()
-    out = {"train_iterations_per_s": iterations / total}
+    rate = iterations / total
+    out = {"train_iterations_per_s": rate}
     for key, value in spent.items():
         out[f"train_share_{key}"] = value / total
     out["train_share_control_and_other"] = 1.0 - sum(spent.values()) / total
     out["learning_over_physics"] = spent["learning"] / spent["physics"]
     out["train_floor_iterations_per_s"] = 1.0 / floor_s
-    out["train_fraction_of_floor"] = out["train_iterations_per_s"] * floor_s
+    out["train_fraction_of_floor"] = rate * floor_s
+    out["train_floor_ms"] = 1e3 * floor_s
+    out["train_floor_physics_apart_ms"] = 1e3 * physics_s
+    out["train_floor_frame_apart_ms"] = 1e3 * frame_s
+    out.update(_fig11_bounds(rate, floor_s))
     return out
 
 
-def _training_floor_s(env, periods: int = 100) -> float:  # noqa: ANN001
+#: Paper Fig. 11 as `odin-mj train target-following` runs it: trials x episodes x iterations,
+#: on the local pool's two workers (the 2-core machine), and the issue's goal for its wall time.
+FIG11_TRIALS, FIG11_EPISODES, FIG11_ITERATIONS = 13, 10, 1000
+FIG11_WORKERS, FIG11_GOAL_S = 2, 180.0
+
+
+def _fig11_bounds(rate: float, floor_s: float) -> dict:
+    """What one worker's training rate and the period's floor mean for Fig. 11's wall time.
+
+    The pool runs whole trials, so two workers take ceil(13 / 2) = 7 trials' periods in a row
+    (one worker runs the last trial alone). ``fig11_wall_s_at_floor``: that wall time if every
+    period cost only its MuJoCo steps and its frame; ``fig11_wall_s_at_rate``: at the measured
+    rate; ``train_goal_iterations_per_s``: the rate the goal needs on a perfect split of the
+    work over the workers (13 x 10 x 1000 / (2 x 180 s) = 361); ``train_goal_python_ms``: what
+    that rate leaves a period for everything that is not `mj_step` or the frame (the
+    controller, allocation, detection, learning, the environment), negative when the floor
+    alone is slower than the goal."""
+    periods = FIG11_TRIALS * FIG11_EPISODES * FIG11_ITERATIONS
+    serial = -(-FIG11_TRIALS // FIG11_WORKERS) * FIG11_EPISODES * FIG11_ITERATIONS
+    goal_rate = periods / (FIG11_WORKERS * FIG11_GOAL_S)
+    return {
+        "fig11_wall_s_at_floor": serial * floor_s,
+        "fig11_wall_s_at_rate": serial / rate,
+        "train_goal_iterations_per_s": goal_rate,
+        "train_goal_python_ms": 1e3 * (1.0 / goal_rate - floor_s),
+    }
+
+
+def _training_floor_s(env, periods: int = 100) -> tuple[float, float, float]:  # noqa: ANN001
     """Seconds one behavior period costs with no Python in it: the period's MuJoCo steps as
     our loop takes them (one `mj_step` call per control tick, sensors off), from the state
-    training left, and one frame of the same onboard camera. No loop that steps this plant
-    and renders this camera once a period can beat it here; `train_fraction_of_floor` says
-    how close the training loop comes (best of 3 runs of `periods` periods)."""
+    training left, and one frame of the same onboard camera, taken in turn as a training
+    period takes them. No loop that steps this plant and renders this camera once a period can
+    beat it here; `train_fraction_of_floor` says how close the training loop comes. Returns
+    (that floor, the steps alone, the frames alone), each the best of 3 runs of `periods`
+    periods; the two parts timed apart add up to less than the floor (each runs with its own
+    data in the caches)."""
     physics = env.physics
     m, d = physics.model.ptr, physics.data.ptr
     vehicle, camera = physics.vehicle, env.task.perception._camera
@@ -237,14 +273,20 @@ def _training_floor_s(env, periods: int = 100) -> float:  # noqa: ANN001
     flags = m.opt.disableflags
     m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
-    def periods_run() -> None:
+    def periods_run(step: bool = True, frame: bool = True) -> None:
         for _ in range(periods):
-            for _ in range(ticks):
-                mujoco.mj_step(m, d, vehicle.substeps)
-            camera.render()
+            if step:
+                for _ in range(ticks):
+                    mujoco.mj_step(m, d, vehicle.substeps)
+            if frame:
+                camera.render()
 
     try:
-        return _best_of(periods_run, repeats=3) / periods
+        floor, steps, frames = (
+            _best_of(lambda s=s, f=f: periods_run(s, f), repeats=3) / periods
+            for s, f in ((True, True), (True, False), (False, True))
+        )
+        return floor, steps, frames
     finally:
         m.opt.disableflags = flags
 
