@@ -571,3 +571,31 @@ def test_summarize_writes_one_row_per_run_and_refuses_a_folder_without_a_run(tmp
         summarize_main([str(tmp_path / "empty")])
     assert exc.value.code == 2
     assert "no convergence.json" in capsys.readouterr().err
+
+
+def test_bitwise_ab_compares_results_and_ignores_timing(tmp_path):
+    """training/bitwise_ab.py: timing fields and figures aside, any changed value or missing
+    file is a difference."""
+    import json
+
+    from bitwise_ab import compare  # training/bitwise_ab.py
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    for root, wall, reward in ((a, 1.0, [1.0, 2.0]), (b, 9.0, [1.0, 2.0])):
+        (root / "run").mkdir(parents=True)
+        (root / "run" / "c.json").write_text(json.dumps({"wall_time_s": wall, "r": reward}))
+        (root / "fig.png").write_bytes(bytes([int(wall)]))
+        (root / "w.ckpt").write_bytes(b"\x00\x01")
+    assert compare(a, b) == {"same": ["run/c.json", "w.ckpt"], "differ": [], "missing": []}
+    (b / "run" / "c.json").write_text(json.dumps({"wall_time_s": 1.0, "r": [1.0, 2.0000001]}))
+    (b / "w.ckpt").unlink()
+    assert compare(a, b) == {"same": [], "differ": ["run/c.json"], "missing": ["w.ckpt"]}
+
+
+def test_bitwise_ab_refuses_a_folder_that_is_not_a_checkout(tmp_path, capsys):
+    from bitwise_ab import main as ab_main  # training/bitwise_ab.py
+
+    with pytest.raises(SystemExit) as err:
+        ab_main(["--trees", str(tmp_path), str(tmp_path)])
+    assert err.value.code == 2
+    assert "not an odin-mj checkout" in capsys.readouterr().err
