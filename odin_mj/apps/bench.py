@@ -229,9 +229,8 @@ def bench_training(iterations: int = 200, make_behavior=None) -> dict:  # noqa: 
     return out
 
 
-#: Paper Fig. 11 as `odin-mj train target-following` runs it: trials x episodes x iterations,
-#: on the local pool's two workers (the 2-core machine), and the issue's goal for its wall time.
-FIG11_TRIALS, FIG11_EPISODES, FIG11_ITERATIONS = 13, 10, 1000
+#: Paper Fig. 11 on the local pool's two workers (the 2-core machine), and the issue's goal for
+#: its wall time; its trials x episodes x iterations are `TrainConfig`'s defaults.
 FIG11_WORKERS, FIG11_GOAL_S = 2, 180.0
 
 
@@ -246,8 +245,11 @@ def _fig11_bounds(rate: float, floor_s: float) -> dict:
     that rate leaves a period for everything that is not `mj_step` or the frame (the
     controller, allocation, detection, learning, the environment), negative when the floor
     alone is slower than the goal."""
-    periods = FIG11_TRIALS * FIG11_EPISODES * FIG11_ITERATIONS
-    serial = -(-FIG11_TRIALS // FIG11_WORKERS) * FIG11_EPISODES * FIG11_ITERATIONS
+    from odin_mj.apps.train import TrainConfig
+
+    fig11 = TrainConfig()
+    periods = fig11.trials * fig11.episodes * fig11.iterations
+    serial = -(-fig11.trials // FIG11_WORKERS) * fig11.episodes * fig11.iterations
     goal_rate = periods / (FIG11_WORKERS * FIG11_GOAL_S)
     return {
         "fig11_wall_s_at_floor": serial * floor_s,
@@ -282,10 +284,9 @@ def _training_floor_s(env, periods: int = 100) -> tuple[float, float, float]:  #
                 camera.render()
 
     try:
-        floor, steps, frames = (
-            _best_of(lambda s=s, f=f: periods_run(s, f), repeats=3) / periods
-            for s, f in ((True, True), (True, False), (False, True))
-        )
+        floor = _best_of(periods_run, repeats=3) / periods
+        steps = _best_of(lambda: periods_run(frame=False), repeats=3) / periods
+        frames = _best_of(lambda: periods_run(step=False), repeats=3) / periods
         return floor, steps, frames
     finally:
         m.opt.disableflags = flags

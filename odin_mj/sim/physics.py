@@ -251,7 +251,7 @@ class OdinPhysics(dm_mujoco.Physics):
     def rotation_world(self) -> np.ndarray:
         """Body-to-world rotation matrix (3x3): columns are the body axes in world."""
         mat = np.empty(9)
-        mujoco.mju_quat2Mat(mat, self.data.qpos[3:7])
+        mujoco.mju_quat2Mat(mat, self.data.ptr.qpos[3:7])
         return mat.reshape(3, 3)
 
     def euler_world(self) -> np.ndarray:
@@ -264,7 +264,7 @@ class OdinPhysics(dm_mujoco.Physics):
 
     def velocity_body(self) -> np.ndarray:
         """Linear velocity of the hull centre in the body frame (u, v, w; m/s)."""
-        return self.rotation_world().T @ self.data.qvel[0:3]
+        return self.rotation_world().T @ self.data.ptr.qvel[0:3]
 
     def rates_body(self) -> tuple[list[float], np.ndarray]:
         """What the velocity controller measures, for the low-level loop's per-tick path:
@@ -272,10 +272,7 @@ class OdinPhysics(dm_mujoco.Physics):
         `velocity_body` and `angular_velocity_body`, and the orientation quaternion (a view
         of qpos: read it before the next step)."""
         d = self.data.ptr
-        mat = np.empty(9)
-        mujoco.mju_quat2Mat(mat, d.qpos[3:7])
-        qvel = d.qvel
-        return (mat.reshape(3, 3).T @ qvel[0:3]).tolist() + qvel[3:6].tolist(), d.qpos[3:7]
+        return self.velocity_body().tolist() + d.qvel[3:6].tolist(), d.qpos[3:7]
 
     def angular_velocity_body(self) -> np.ndarray:
         """Angular velocity in the body frame (p, q, r; rad/s): the ball joint's rates."""
