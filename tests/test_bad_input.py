@@ -70,9 +70,9 @@ def _truncate(path: Path, keep: float = 0.5) -> None:
 def _wrong_shape(folder: Path, target: Path, obstacle: Path) -> None:
     """Target-following weights whose first array has the wrong shape (checksum redone)."""
     try:
-        from odin_mj.behavior.checkpoint import read_checkpoint, write_checkpoint
+        from odin_mj.learning.checkpoint import read_checkpoint, write_checkpoint
     except ImportError:  # the format's module before the npz conversion
-        from odin_mj.behavior.learner import read_checkpoint, write_checkpoint
+        from odin_mj.learning.learner import read_checkpoint, write_checkpoint
     payload = read_checkpoint(target)
 
     def first_array(node):  # noqa: ANN001, ANN202

@@ -19,7 +19,7 @@ from odin_mj.behavior.behaviors import (
     target_following_rewards,
 )
 from odin_mj.behavior.coordination import BehaviorResponse
-from odin_mj.behavior.learner import NQLConfig, WeightsError
+from odin_mj.learning.learner import NQLConfig, WeightsError
 
 EPS = 1e-9
 

@@ -1,4 +1,4 @@
-"""One network per behavior (odin_mj.behavior.factored): additive Q, its gradient, learning,
+"""One network per behavior (odin_mj.learning.factored): additive Q, its gradient, learning,
 files, and the behavior and training wiring."""
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
-from odin_mj.behavior.factored import N_DOFS, FactoredQLearner, network_config
-from odin_mj.behavior.learner import NQLConfig, WeightsError
-from odin_mj.behavior.presets import learner_config
+from odin_mj.learning.factored import N_DOFS, FactoredQLearner, network_config
+from odin_mj.learning.learner import NQLConfig, WeightsError
+from odin_mj.learning.presets import learner_config
 
 
 def _config(**overrides) -> NQLConfig:  # noqa: ANN003

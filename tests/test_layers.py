@@ -1,4 +1,5 @@
-"""The package's layers depend only downward: sim -> perception -> behavior -> tasks -> apps.
+"""The package's layers depend only downward: sim -> perception -> learning -> behavior -> tasks
+-> apps.
 
 Every ``odin_mj`` import in every module (top-level and inside functions) is read from the
 source with ``ast``; a module may import its own layer and those below it, never one above.
@@ -12,11 +13,11 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "odin_mj"
-LAYERS = ("sim", "perception", "behavior", "tasks", "apps")
+LAYERS = ("sim", "perception", "learning", "behavior", "tasks", "apps")
 #: Top-level modules and the layer they stand at: ``odin_mj.suite`` re-exports the tasks'
 #: dm_control suite (as ``dm_control.suite`` does); ``__init__`` only names entry points.
-TOP_LEVEL = {"__init__": 3, "suite": 3}
-MUJOCO_FREE = ("behavior", "perception/camera.py", "perception/sonar.py")
+TOP_LEVEL = {"__init__": LAYERS.index("tasks"), "suite": LAYERS.index("tasks")}
+MUJOCO_FREE = ("learning", "behavior", "perception/camera.py", "perception/sonar.py")
 
 
 def _modules():

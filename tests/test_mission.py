@@ -15,7 +15,7 @@ from odin_mj.apps.mission import (
     run_mission,
 )
 from odin_mj.behavior.coordination import COORDINATORS
-from odin_mj.behavior.learner import WeightsError
+from odin_mj.learning.learner import WeightsError
 from odin_mj.sim.render import read_mp4_frame_count
 
 METRIC_KEYS = {

@@ -15,18 +15,17 @@ from typing import Any
 import numpy as np
 import pytest
 
-from odin_mj.behavior.checkpoint import MAGIC
-from odin_mj.behavior.learner import (
+from odin_mj.learning.checkpoint import MAGIC
+from odin_mj.learning.learner import (
     NeuralQLearner,
     NQLConfig,
     WeightsError,
-    benchmark,
     init_ranges,
     read_checkpoint,
     upgrade_payload,
     write_checkpoint,
 )
-from odin_mj.behavior.network import MLP
+from odin_mj.learning.network import MLP
 
 try:  # torch is the reference the numpy network is checked against; the package needs none
     import torch
@@ -131,7 +130,7 @@ def test_paper_presets_match_tables() -> None:
 
 @pytest.mark.parametrize("preset", ["sonql-sgd", "sonql-recycle", "sonql-sat"])
 def test_sgd_presets_keep_the_tables_networks_and_sgd(preset: str) -> None:
-    from odin_mj.behavior.presets import learner_config
+    from odin_mj.learning.presets import learner_config
 
     tf = learner_config(preset, "target_following")
     oa = learner_config(preset, "obstacle_avoidance")
@@ -285,7 +284,7 @@ def test_torch_benchmark_learner_learns_the_same(cfg: NQLConfig) -> None:
     """The torch learner that the costs are measured against (learner_bench) computes the
     same learning steps: float64 weights agree to the float32 action-set pass's error (and
     Adam's epsilon, which torch adds after the bias correction)."""
-    from odin_mj.behavior.learner_bench import TorchQLearner
+    from learner_bench import TorchQLearner
 
     ours, theirs = NeuralQLearner(2, cfg, 5), TorchQLearner(2, cfg, 5, "float64")
     for s, a, r, s2 in random_transitions(40):
@@ -358,7 +357,7 @@ def test_mirror_symmetric_learner_holds_one_sides_lesson_on_the_other() -> None:
 
 @pytest.mark.parametrize("table", ["target_following", "obstacle_avoidance"])
 def test_sonql_mirror_is_sonql_gap_with_the_mirror_symmetric_network(table: str) -> None:
-    from odin_mj.behavior.presets import learner_config
+    from odin_mj.learning.presets import learner_config
 
     mirror = learner_config("sonql-mirror", table)
     assert mirror == learner_config("sonql-gap", table, mirror_symmetric=True)
@@ -506,6 +505,8 @@ def test_mismatched_architecture_raises_weights_error(tmp_path: Path) -> None:
 
 @needs_torch
 def test_benchmark_reports_microseconds() -> None:
+    from learner_bench import benchmark  # training/learner_bench.py
+
     result = benchmark(PAPER, n=50)
     keys = {"greedy_us", "act_us", "update_us", "torch_greedy_us", "torch_update_us"}
     assert keys <= set(result)
@@ -735,7 +736,7 @@ def test_checkpoint_file_is_readable_by_others(tmp_path: Path) -> None:
     assert not list(tmp_path.glob(".*.tmp"))
 
 
-# -- the checkpoint format (odin_mj/behavior/checkpoint.py's docstring is the spec) -----------
+# -- the checkpoint format (odin_mj/learning/checkpoint.py's docstring is the spec) -----------
 def test_checkpoint_file_follows_the_documented_format(tmp_path: Path) -> None:
     learner = NeuralQLearner(2, SONQL, 0)
     train(learner, random_transitions(40))
@@ -886,7 +887,7 @@ def _without_torch(code: str) -> subprocess.CompletedProcess:
 
 def test_learner_needs_no_torch() -> None:
     code = (
-        "import odin_mj.behavior.learner as L\n"
+        "import odin_mj.learning.learner as L\n"
         "l = L.NeuralQLearner(2, L.NQLConfig.sonql(), 0)\n"
         "l.update([0.1, 0.0], 0.2, 1.0, [0.0, 0.0])\n"
         "print(l.greedy([0.1, 0.0]))\n"
@@ -900,7 +901,7 @@ def test_shipped_weights_are_version_2_and_load_without_torch(name: str) -> None
     assert (WEIGHTS / name).read_bytes().startswith(MAGIC)
     code = (
         "from pathlib import Path\n"
-        "from odin_mj.behavior.learner import NeuralQLearner, read_checkpoint\n"
+        "from odin_mj.learning.learner import NeuralQLearner, read_checkpoint\n"
         f"data = read_checkpoint(Path('odin_mj/weights/{name}'))\n"
         "for dof, state in data['learners'].items():\n"
         "    learner = NeuralQLearner.from_checkpoint(state, source=dof)\n"

@@ -6,7 +6,7 @@ import pytest
 
 from odin_mj.apps import train_mission
 from odin_mj.apps.train import TrainConfig, run_trial
-from odin_mj.behavior.checkpoint import read_checkpoint
+from odin_mj.learning.checkpoint import read_checkpoint
 from odin_mj.tasks.pathgen import generate_path
 
 

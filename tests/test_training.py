@@ -287,7 +287,7 @@ def test_swap_learner_takes_one_dof_from_another_checkpoint(tmp_path):
     from odin_mj.apps.train import _nql_config
     from odin_mj.behavior.agent import WEIGHTS_DIR
     from odin_mj.behavior.behaviors import TargetFollowingBehavior
-    from odin_mj.behavior.checkpoint import read_checkpoint
+    from odin_mj.learning.checkpoint import read_checkpoint
 
     # The shipped weights' learner (sonql-gap), not today's default for target following.
     shipped_learner = _nql_config(TrainConfig(learner="sonql-gap"))
@@ -321,7 +321,7 @@ def test_ship_weights_from_a_mission_run_picks_each_learner_by_its_own_critic(tm
 
     from odin_mj.apps.train import nql_config_for
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
-    from odin_mj.behavior.checkpoint import read_checkpoint
+    from odin_mj.learning.checkpoint import read_checkpoint
 
     cfg = TrainConfig(behavior="mission", dof="all")
     run = tmp_path / "run"
@@ -408,7 +408,7 @@ def test_validation_pick_assembles_each_learner_from_its_best_eligible_trial(tmp
 
     from odin_mj.apps.train import nql_config_for
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
-    from odin_mj.behavior.checkpoint import read_checkpoint
+    from odin_mj.learning.checkpoint import read_checkpoint
 
     cfg = TrainConfig(behavior="mission", dof="all")
     classes = {

@@ -4,7 +4,7 @@
     .venv/bin/python training/convert_checkpoint.py runs/fig11-own32/trials/*.ckpt --out DIR
 
 Each file is read (a version-1 file through torch, ``weights_only=True``), every learner state in
-it is rewritten in the current layout (``odin_mj.behavior.learner.upgrade_payload``), and the
+it is rewritten in the current layout (``odin_mj.learning.learner.upgrade_payload``), and the
 result is written, in place (atomic) or under ``--out`` with the same name, only after a check:
 the written file read back must rebuild learners whose weights, target network, optimiser state,
 step count, RNG state and replay database equal the original's bit for bit, and every other
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.behavior.checkpoint import MAGIC, read_checkpoint, write_checkpoint
-from odin_mj.behavior.learner import NeuralQLearner, NQLConfig, upgrade_payload
+from odin_mj.learning.checkpoint import MAGIC, read_checkpoint, write_checkpoint
+from odin_mj.learning.learner import NeuralQLearner, NQLConfig, upgrade_payload
 
 
 def _is_learner_state(obj: Any) -> bool:

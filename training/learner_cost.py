@@ -1,5 +1,5 @@
 """The learner's costs against the same learner written with torch (the measurement behind
-the numpy network, ``odin_mj.behavior.network``'s docstring).
+the numpy network, ``odin_mj.learning.network``'s docstring).
 
     .venv/bin/python training/learner_cost.py [--n 2000] [--repeats 5] [--warmup 1000]
     .venv/bin/python training/learner_cost.py --training
@@ -7,7 +7,7 @@ the numpy network, ``odin_mj.behavior.network``'s docstring).
 prints, one thread, microseconds per call for the default training learner and the paper's
 3-4-2-1 online SGD learner; with ``--training``, learning's cost over the physics' in
 ``odin-mj bench``'s training loop, with the numpy and with the torch learners
-(``odin_mj.behavior.learner_bench.TorchQLearner``).
+(``TorchQLearner`` in training/learner_bench.py).
 """
 
 from __future__ import annotations
@@ -15,9 +15,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from learner_bench import TorchQLearner, benchmark
+
 import odin_mj  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)
-from odin_mj.behavior.learner import NQLConfig
-from odin_mj.behavior.learner_bench import TorchQLearner, benchmark
+from odin_mj.learning.learner import NQLConfig
 
 
 def training_cost(iterations: int = 200, repeats: int = 3) -> dict[str, list[float]]:

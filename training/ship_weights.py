@@ -12,7 +12,7 @@ Without ``--obstacle`` the shipped obstacle-avoidance file is kept (rewritten wi
 databases, in the current checkpoint format; copied into an ``--out`` elsewhere). A run of one
 network per behavior (``network_per="behavior"``) is given as ``all=RUN``: its best trial's
 network is the behavior. The files are checkpoints in the format of
-odin_mj/behavior/checkpoint.py (npz + JSON header, no pickle);
+odin_mj/learning/checkpoint.py (npz + JSON header, no pickle);
 training/convert_checkpoint.py rewrites older (torch) ones.
 
 ``--mission RUN`` takes both behaviors from one ``odin-mj train mission`` run instead, with the

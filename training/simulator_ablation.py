@@ -259,7 +259,7 @@ def _finished(row: Row) -> np.ndarray | None:
         if len(trials) < conv["train_config"]["trials"]:  # still running (completion order)
             return None
         return np.array([t["episode_rewards"][:EPISODES] for t in trials[:TRIALS]], dtype=float)
-    from odin_mj.behavior.learner import read_checkpoint
+    from odin_mj.learning.learner import read_checkpoint
 
     rows = []
     for k in range(TRIALS):

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from odin_mj.behavior.behaviors import target_following_reward
-from odin_mj.behavior.learner import NeuralQLearner, NQLConfig
+from odin_mj.learning.learner import NeuralQLearner, NQLConfig
 
 __all__ = [
     "StandinConfig",

@@ -27,7 +27,7 @@ import torch
 from standin import StandinConfig, proportional_policy, run_policy, run_trial
 from tqdm import tqdm
 
-from odin_mj.behavior.learner import NQLConfig
+from odin_mj.learning.learner import NQLConfig
 
 torch.set_num_threads(1)
 

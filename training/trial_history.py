@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from odin_mj.apps.train import TrainConfig, run_trial
-from odin_mj.behavior.checkpoint import read_checkpoint
-from odin_mj.behavior.learner import NeuralQLearner
+from odin_mj.learning.checkpoint import read_checkpoint
+from odin_mj.learning.learner import NeuralQLearner
 
 
 def rerun(run: Path, trial: int, out: Path) -> list[Path]:

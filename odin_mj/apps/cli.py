@@ -20,7 +20,7 @@ import threading
 from odin_mj.apps.backends import BACKENDS
 from odin_mj.apps.train import DOFS, LEARNERS, TRAINABLE, TrainConfig
 from odin_mj.behavior.coordination import COORDINATORS
-from odin_mj.behavior.presets import DEFAULT_LEARNERS
+from odin_mj.learning.presets import DEFAULT_LEARNERS
 from odin_mj.perception.pipeline import VELOCITY_INPUTS
 from odin_mj.sim.control import CONTROLLERS
 from odin_mj.tasks.paths import SHIPPED_PATHS

@@ -88,7 +88,7 @@ class SweepPlan:
 
 def _config_class(group: str) -> type:
     if group == "learner":
-        from odin_mj.behavior.learner import NQLConfig
+        from odin_mj.learning.learner import NQLConfig
 
         return NQLConfig
     if group == "tracker":

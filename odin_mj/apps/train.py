@@ -43,13 +43,13 @@ from odin_mj.apps.outputs import atomic_write_json
 from odin_mj.behavior.agent import SoloAgent, learnt_behaviors
 from odin_mj.behavior.base import BEHAVIORS, behavior_class
 from odin_mj.behavior.coordination import COORDINATORS
-from odin_mj.behavior.presets import LEARNER_PRESETS, default_learner, learner_config
+from odin_mj.learning.presets import LEARNER_PRESETS, default_learner, learner_config
 
 if TYPE_CHECKING:
     from odin_mj.apps.backends import TrialBackend
 
 DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
-#: Learner presets (odin_mj.behavior.presets), the CLI's --learner choices.
+#: Learner presets (odin_mj.learning.presets), the CLI's --learner choices.
 LEARNERS = tuple(LEARNER_PRESETS)
 #: ``odin-mj train mission``: every behavior and DOF at once (odin_mj.apps.train_mission).
 MISSION = "mission"
@@ -74,7 +74,7 @@ class TrainConfig:
     seed: int = 0
     """Base seed; trial k uses the seed sequence (seed, k)."""
     learner: str | None = None
-    """Learner preset (odin_mj.behavior.presets): e.g. 'paper' (Tables I-II exactly),
+    """Learner preset (odin_mj.learning.presets): e.g. 'paper' (Tables I-II exactly),
     'sonql-gap' (SONQL on 32-32 hidden layers with advantage learning 0.95) or 'sonql-sat'
     (Table II's 4-2 network, SGD, a replayed database and a penalty on saturated units).
     None: the behavior's default (``presets.DEFAULT_LEARNERS``: 'sonql-sat' for target
@@ -198,7 +198,7 @@ def nql_config_for(cfg: TrainConfig, behavior: str):
 def _nql_config(cfg: TrainConfig):
     if cfg.behavior == MISSION:
         return {name: nql_config_for(cfg, name).to_dict() for name in learnt_behaviors()}
-    from odin_mj.behavior.learner import NQLConfig
+    from odin_mj.learning.learner import NQLConfig
 
     preset = behavior_class(cfg.behavior).preset
     fields = {f.name for f in dataclasses.fields(NQLConfig)}

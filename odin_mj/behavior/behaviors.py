@@ -28,8 +28,8 @@ import numpy as np
 
 from odin_mj.behavior.base import Behavior, register_behavior
 from odin_mj.behavior.coordination import BehaviorResponse, normalise
-from odin_mj.behavior.factored import FactoredQLearner, network_config
-from odin_mj.behavior.learner import (
+from odin_mj.learning.factored import FactoredQLearner, network_config
+from odin_mj.learning.learner import (
     NeuralQLearner,
     NQLConfig,
     WeightsError,

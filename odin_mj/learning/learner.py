@@ -12,7 +12,7 @@ improved presets), ``init_ranges`` (the initial weights), then ``NeuralQLearner`
 learning, checkpoints). The parts live beside it: ``network`` (the numpy MLP, its
 backpropagation, SGD and Adam, and why it is numpy rather than torch, measured), ``replay``
 (the SONQL database), ``checkpoint`` (the file format and its specification) and
-``learner_bench`` (``benchmark``: the learner's costs against a torch implementation).
+``training/learner_bench.py`` (the learner's costs against a torch implementation).
 
 Improvements over the paper, each behind an ``NQLConfig`` switch and all off in
 ``NQLConfig.paper()``: input scaling, a replayed database of learning samples (semi-online
@@ -21,8 +21,8 @@ one or more minibatches per step), a target network (hard copies or Polyak), dou
 advantage learning (a wider action gap), TD-error clipping, optimistic initial Q, tanh instead
 of logistic units, and Adam instead of SGD. training/standin_ablation.py measures them.
 
-Costs: see ``odin_mj.behavior.network``'s docstring (measured there against torch) and
-``benchmark()``.
+Costs: see ``odin_mj.learning.network``'s docstring (measured there against torch) and
+training/learner_bench.py.
 """
 
 from __future__ import annotations
@@ -34,15 +34,14 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.behavior.checkpoint import WeightsError, copy_into, read_checkpoint, write_checkpoint
-from odin_mj.behavior.network import MLP, SGD, Adam
-from odin_mj.behavior.replay import ReplayBuffer
+from odin_mj.learning.checkpoint import WeightsError, copy_into, read_checkpoint, write_checkpoint
+from odin_mj.learning.network import MLP, SGD, Adam
+from odin_mj.learning.replay import ReplayBuffer
 
 __all__ = [
     "NQLConfig",
     "NeuralQLearner",
     "WeightsError",
-    "benchmark",
     "init_ranges",
     "read_checkpoint",
     "upgrade_payload",
@@ -286,7 +285,7 @@ class NQLConfig:
     per behavior): one network for the behavior's three DOFs, Q(s, a_x, a_y, a_z) with the
     state of all three DOFs, trained on the sum of the DOFs' rewards, over a factored action
     set: Q(s, a) = Q(s, x, a_x) + Q(s, y, a_y) + Q(s, z, a_z), one network evaluated with a
-    DOF selector input (``odin_mj.behavior.factored``, which says why factored and not a joint
+    DOF selector input (``odin_mj.learning.factored``, which says why factored and not a joint
     set)."""
 
     mirror_symmetric: bool = False
@@ -896,7 +895,7 @@ def replayed_update(
     cfg = learner.config
     if np.ndim(action) == 0:
         a = min(max(float(action), -1.0), 1.0)
-    else:  # one action per DOF (a factored learner, odin_mj.behavior.factored)
+    else:  # one action per DOF (a factored learner, odin_mj.learning.factored)
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
     if learner._replay is None:
         return float(learner._learn(np.append(s, a)[None, :], float(reward), s2[None, :])[0])
@@ -959,11 +958,3 @@ def upgrade_payload(payload: Any) -> Any:
         return [upgrade_payload(v) for v in payload]
     return payload
 
-
-def benchmark(config: NQLConfig | None = None, n: int = 2000, seed: int = 0) -> dict[str, float]:
-    """Microseconds per ``greedy()``, ``act()`` and ``update()`` here, and per greedy pass and
-    update of the same learner written with torch: ``odin_mj.behavior.learner_bench.benchmark``
-    (imports torch)."""
-    from odin_mj.behavior.learner_bench import benchmark as run
-
-    return run(config, n=n, seed=seed)

@@ -12,7 +12,7 @@ one core of the shared 2-core development machine under other users' load (load 
 µs per call, best of 5 blocks of 2000 calls after 1000 warm-up updates, two runs; this numpy
 code against the same learner written with torch.nn, torch.optim (Adam: the fused CPU kernel)
 and autograd, the action set batched into one module call
-(``odin_mj.behavior.learner_bench.TorchQLearner``; its float64 weights follow these to 1e-8,
+(``training/learner_bench.py: TorchQLearner``; its float64 weights follow these to 1e-8,
 2e-6 with Adam, whose epsilon torch adds after the bias correction):
 
     .venv/bin/python training/learner_cost.py

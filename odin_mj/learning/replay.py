@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.behavior.checkpoint import copy_into
+from odin_mj.learning.checkpoint import copy_into
 
 __all__ = ["ReplayBuffer"]
 

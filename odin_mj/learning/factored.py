@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.behavior.learner import NeuralQLearner, NQLConfig, replayed_update
-from odin_mj.behavior.replay import ReplayBuffer
+from odin_mj.learning.learner import NeuralQLearner, NQLConfig, replayed_update
+from odin_mj.learning.replay import ReplayBuffer
 
 __all__ = ["N_DOFS", "FactoredQLearner", "network_config"]
 

@@ -5,7 +5,7 @@ Q(s, a) a ``torch.nn.Sequential``, the action set evaluated for a batch of state
 call on (B, n_actions, n_state + 1) inputs, the loss differentiated by autograd and stepped by
 ``torch.optim`` (SGD or Adam); the replay database and its sampling are the numpy ones. It
 starts from the numpy learner's initial weights. It exists to measure what torch would cost
-(``odin_mj.behavior.network``'s docstring has the figures and the decision); it is not used for
+(``odin_mj.learning.network``'s docstring has the figures and the decision); it is not used for
 training. torch is imported only when one is built.
 
     .venv/bin/python training/learner_cost.py [--n 2000] [--repeats 5] [--warmup 1000]
@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.behavior.learner import NeuralQLearner, NQLConfig, replayed_update
-from odin_mj.behavior.replay import ReplayBuffer
+from odin_mj.learning.learner import NeuralQLearner, NQLConfig, replayed_update
+from odin_mj.learning.replay import ReplayBuffer
 
 __all__ = ["TorchQLearner", "benchmark"]
 

@@ -50,7 +50,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from odin_mj.behavior.learner import NQLConfig
+from odin_mj.learning.learner import NQLConfig
 
 __all__ = [
     "DEFAULT_LEARNERS",
