@@ -23,19 +23,10 @@ _os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
 
 __version__ = "0.1.0"
 
-#: Gymnasium ids registered on import (odin_mj.tasks.gymnasium_env.ENV_IDS, which imports
-#: the simulator; the entry points load it only when an environment is made).
-_GYMNASIUM_ENVS = {"odin_mj/Follow-v0": "follow", "odin_mj/FollowX-v0": "follow_x"}
-
-
-def _register_gymnasium_envs(gymnasium) -> None:  # noqa: ANN001 (the gymnasium module)
-    for env_id, task in _GYMNASIUM_ENVS.items():
-        if env_id not in gymnasium.registry:
-            gymnasium.register(
-                id=env_id,
-                entry_point="odin_mj.tasks.gymnasium_env:OdinGymEnv",
-                kwargs={"task": task},
-            )
+# The task registry imports nothing of the simulator (and so nothing that reads the variables
+# above): its Gymnasium ids are registered from it once gymnasium is imported (the entry point
+# loads the simulator only when an environment is made).
+from odin_mj.tasks.registry import register_gymnasium as _register_gymnasium  # noqa: E402
 
 
 class _RegisterWhenGymnasiumLoads:
@@ -57,13 +48,13 @@ class _RegisterWhenGymnasiumLoads:
 
         def exec_and_register(module) -> None:  # noqa: ANN001
             exec_module(module)
-            _register_gymnasium_envs(module)
+            _register_gymnasium(module)
 
         spec.loader.exec_module = exec_and_register
         return spec
 
 
 if "gymnasium" in _sys.modules:
-    _register_gymnasium_envs(_sys.modules["gymnasium"])
+    _register_gymnasium(_sys.modules["gymnasium"])
 elif not any(isinstance(f, _RegisterWhenGymnasiumLoads) for f in _sys.meta_path):
     _sys.meta_path.insert(0, _RegisterWhenGymnasiumLoads())

@@ -17,7 +17,7 @@ git rev-parse HEAD > "$out/commit.txt" 2>/dev/null || true
 run() {
   name=$1
   shift
-  nice -n 10 "$py" -m odin_mj.apps.cli mission --no-video "$@" --out "$out/$name" \
+  nice -n 10 "$py" -m odin_mj.cli mission --no-video "$@" --out "$out/$name" \
     > "$out/$name.txt" 2>&1
 }
 nice -n 10 "$py" -m pytest -q -p no:cacheprovider -s tests/test_physics.py tests/test_control.py \
@@ -45,5 +45,5 @@ for coord in hybrid subsumption schema; do
   run "realistic-$coord" --coordinator "$coord" --realistic-sensors &
   wait
 done
-nice -n 10 "$py" -m odin_mj.apps.cli bench --json > "$out/bench.json" 2> "$out/bench.err"
+nice -n 10 "$py" -m odin_mj.cli bench --json > "$out/bench.json" 2> "$out/bench.err"
 echo done > "$out/DONE"

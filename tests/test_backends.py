@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from odin_mj.apps.cli import main
-from odin_mj.apps.train import TrainConfig, train
+from odin_mj.apps.train import TrainConfig, run_trial, train
+from odin_mj.cli import main
 
 TINY = TrainConfig(trials=2, episodes=2, iterations=20, seed=3)
 
@@ -45,7 +45,7 @@ def test_ray_backend_equals_the_local_pool(tmp_path):
         kept = (tmp_path / "local" / "trials" / "trial_00.ckpt").read_bytes()
         (resumed / "trials" / "trial_00.ckpt").write_bytes(kept)
         reported = []
-        jobs = [TrialJob(TINY, k, str(resumed)) for k in range(TINY.trials)]
+        jobs = [TrialJob(TINY, k, str(resumed), run_trial) for k in range(TINY.trials)]
         results = dict(backend.run(jobs, 2, reported.append))
     assert [results[k]["episode_rewards"] for k in range(2)] == _rewards(tmp_path / "local")
     assert sum(reported) == TINY.trials * TINY.episodes
@@ -125,9 +125,10 @@ def test_the_simulator_ablation_is_a_set_of_sweeps():
 
     import simulator_ablation as ablation
 
-    from odin_mj.apps.cli import _train_config, build_parser
     from odin_mj.apps.sweep import plan_sweep
-    from odin_mj.apps.train import _nql_config, make_training_config
+    from odin_mj.apps.trial import make_training_config, nql_config
+    from odin_mj.cli import build_parser
+    from odin_mj.cli.train import train_config as _train_config
 
     doc = ablation.__doc__
     names = dict(re.findall(r'\b([A-Z]+)="(.*?)"', doc))
@@ -148,7 +149,7 @@ def test_the_simulator_ablation_is_a_set_of_sweeps():
         bare = dataclasses.replace(
             cfg, learner_overrides={}, tracker_overrides={}, control_overrides={}
         )
-        return bare, _nql_config(cfg), make_training_config(cfg)
+        return bare, nql_config(cfg), make_training_config(cfg)
 
     rows = [trained_as(ablation._config(row)) for row in ablation.ROWS]
     cells = [trained_as(cfg) for cfg in cells]
@@ -191,7 +192,7 @@ def test_sigterm_stops_the_ray_tasks(tmp_path):
     pytest.importorskip("ray", reason="the Ray backend is optional: pip install 'odin-mj[ray]'")
     if not Path("/proc/self/stat").exists():
         pytest.skip("needs /proc")
-    cmd = [sys.executable, "-m", "odin_mj.apps.cli", "train", "target-following"]
+    cmd = [sys.executable, "-m", "odin_mj.cli", "train", "target-following"]
     cmd += ["--trials", "2", "--iterations", "5000", "--workers", "2", "--backend", "ray"]
     proc = subprocess.Popen(
         [*cmd, "--out", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL

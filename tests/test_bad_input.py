@@ -2,7 +2,7 @@
 status 2 and exactly one stderr line `odin-mj <command>: error: ...`, no traceback, nothing
 half-written in the output folder, and fast (before any long work).
 
-Each case runs `odin_mj.apps.cli.main` in this process (argparse's own errors arrive as
+Each case runs `odin_mj.cli.main` in this process (argparse's own errors arrive as
 SystemExit(2)). A case is (id, command, build) where build(tmp_path) makes whatever files the
 case needs and returns the arguments; the output folder is tmp_path / "out" unless the case
 names another.
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_mj.apps.cli import main
+from odin_mj.cli import main
 
 #: Seconds a case may take (after the warm-up below has paid for the imports and the first
 #: EGL context): the point is that it fails before the long work, which takes minutes.

@@ -19,7 +19,8 @@ from odin_mj.behavior.behaviors import (
     target_following_rewards,
 )
 from odin_mj.behavior.coordination import BehaviorResponse
-from odin_mj.learning.learner import NQLConfig, WeightsError
+from odin_mj.learning.checkpoint import WeightsError
+from odin_mj.learning.config import NQLConfig
 
 EPS = 1e-9
 
@@ -245,8 +246,8 @@ def test_weights_saved_without_replay_act_the_same_and_start_an_empty_database(
     assert small.stat().st_size < full.stat().st_size / 5
     loaded, meta = TargetFollowingBehavior.load(small)
     assert meta == {"shipped": True}
-    assert loaded.learners[0]._replay.count == 0
-    assert TargetFollowingBehavior.load(full)[0].learners[0]._replay.count == 40
+    assert loaded.learners[0].replay.count == 0
+    assert TargetFollowingBehavior.load(full)[0].learners[0].replay.count == 40
     for x in np.linspace(-3, 3, 7):
         state = [x, 0.05]
         assert loaded.learners[0].greedy(state) == behavior.learners[0].greedy(state)

@@ -2,7 +2,7 @@
 
 import json
 
-from odin_mj.apps.cli import main
+from odin_mj.cli import main
 
 KEYS = {
     "physics_overhead_ratio",

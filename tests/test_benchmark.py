@@ -13,7 +13,7 @@ from odin_mj.apps.benchmark import (
     run_benchmark,
     summarise,
 )
-from odin_mj.apps.cli import main
+from odin_mj.cli import main
 
 
 def _run(coordinator: str, path: str, seed: int, visible: float, **kw) -> dict:  # noqa: ANN003

@@ -143,7 +143,8 @@ def test_mission_applies_its_current_at_reset_and_every_control_tick():
 
 
 def test_cli_current_options_build_the_missions_current():
-    from odin_mj.apps.cli import _mission_config, build_parser
+    from odin_mj.cli import build_parser
+    from odin_mj.cli.faults import mission_config as _mission_config
 
     parser = build_parser()
     args = parser.parse_args(["mission", "--current", "0.1,0,-0.01", "--current-random", "0.02"])

@@ -7,6 +7,7 @@ end of that period, before any re-placement; the next period starts from the new
 """
 
 import numpy as np
+import pytest
 
 from odin_mj.behavior.base import Behavior
 from odin_mj.behavior.behaviors import target_following_rewards
@@ -15,6 +16,7 @@ from odin_mj.perception.pipeline import PerceptionConfig
 from odin_mj.tasks.episode import make_environment, run_periods
 from odin_mj.tasks.mission import MissionConfig
 from odin_mj.tasks.paths import TargetPath
+from odin_mj.tasks.registry import load_entry, task_spec
 
 
 class Recorder(Behavior):
@@ -105,3 +107,15 @@ def test_same_seed_same_periods():
     for (e1, r1), (e2, r2) in zip(run(), run(), strict=True):
         np.testing.assert_array_equal(e1, e2)
         assert r1 == r2
+
+
+def test_make_environment_builds_the_registered_tasks():
+    """Training's environments come from the registry: "follow" is the suite's ``follow``
+    over the given settings, "avoid" obstacle avoidance's task; an unknown name is refused."""
+    for name in ("follow", "avoid"):
+        env = make_environment(MissionConfig(), name, seed=2, random=2)
+        assert type(env.task) is load_entry(task_spec("odin", name).task)
+        assert env.task.seed == 2 and env.physics.vehicle.physics is env.physics
+        env.close()
+    with pytest.raises(ValueError, match="unknown task odin/swim"):
+        make_environment(MissionConfig(), "swim")

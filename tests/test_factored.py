@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+from odin_mj.learning.checkpoint import WeightsError
+from odin_mj.learning.config import NQLConfig
 from odin_mj.learning.factored import N_DOFS, FactoredQLearner, network_config
-from odin_mj.learning.learner import NQLConfig, WeightsError
 from odin_mj.learning.presets import learner_config
 
 
@@ -41,7 +42,7 @@ def test_greedy_joint_action_is_the_argmax_over_the_whole_joint_set() -> None:
         for d in range(N_DOFS):
             state_d = np.concatenate([s.reshape(-1), np.eye(N_DOFS)[d]])
             x = np.column_stack([np.tile(learner._scaled(state_d), (len(joint), 1)), joint[:, d]])
-            totals += learner._net.output(learner._params, x)
+            totals += learner.net.output(learner.params, x)
         np.testing.assert_array_equal(learner.greedy_all(s), joint[int(np.argmax(totals))])
 
 
@@ -60,12 +61,12 @@ def test_update_is_a_gradient_step_on_the_summed_q() -> None:
     rng = np.random.default_rng(1)
     s, s2, a, r = _states(rng), _states(rng), np.array([0.3, -0.6, 1.0]), 2.0
     full, full2 = learner._scaled_full(s), learner._scaled_full(s2)
-    y = r + cfg.gamma * learner._q_all(learner._rows(full2[None])).max(axis=1).sum()
+    y = r + cfg.gamma * learner.q_all(learner._rows(full2[None])).max(axis=1).sum()
     inputs = np.column_stack([learner._rows(full[None]), a])
 
     def loss(flat: np.ndarray) -> float:
-        params = learner._net.views(flat)
-        return 0.5 * (learner._net.output(params, inputs).sum() - y) ** 2
+        params = learner.net.views(flat)
+        return 0.5 * (learner.net.output(params, inputs).sum() - y) ** 2
 
     flat0 = learner._flat.copy()
     h = 1e-6
@@ -73,7 +74,7 @@ def test_update_is_a_gradient_step_on_the_summed_q() -> None:
         [(loss(flat0 + h * e) - loss(flat0 - h * e)) / (2 * h) for e in np.eye(len(flat0))]
     )
     td = learner.update_all(s, a, r, s2)
-    assert td == pytest.approx(y - learner._net.output(learner._net.views(flat0), inputs).sum())
+    assert td == pytest.approx(y - learner.net.output(learner.net.views(flat0), inputs).sum())
     np.testing.assert_allclose(learner._flat - flat0, -1e-3 * grad, rtol=1e-5, atol=1e-10)
 
 
@@ -191,14 +192,16 @@ def test_recycling_reads_every_dof_row_of_the_newest_samples() -> None:
     for _ in range(60):
         s = _states(rng)
         learner.update_all(s, learner.act_all(s), 1.0, _states(rng))
-    rows = learner._recycle_inputs()
+    rp = learner.replay
+    idx = rp.newest(40)
+    rows = learner.network_rows(rp.states[idx], rp.actions[idx])
     assert rows.shape == (40 * N_DOFS, learner.n_state + 1)
-    newest = (learner._replay.head - 1) % learner._replay.count
-    np.testing.assert_array_equal(rows[:N_DOFS, -1], learner._replay.actions[newest])
+    newest = (rp.head - 1) % rp.count
+    np.testing.assert_array_equal(rows[:N_DOFS, -1], rp.actions[newest])
     np.testing.assert_array_equal(rows[:N_DOFS, learner.n_full : -1], np.eye(N_DOFS))
-    learner._params[1][5] = 40.0  # a first-layer unit saturated: constant output
-    learner._params[0][5] = 0.0
+    learner.params[1][5] = 40.0  # a first-layer unit saturated: constant output
+    learner.params[0][5] = 0.0
     learner._form_online = None
-    q = learner._q_all(rows[:, :-1])
+    q = learner.q_all(rows[:, :-1])
     assert learner._recycle() == 1
-    np.testing.assert_allclose(learner._q_all(rows[:, :-1]), q, atol=1e-5)
+    np.testing.assert_allclose(learner.q_all(rows[:, :-1]), q, atol=1e-5)

@@ -13,11 +13,17 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "odin_mj"
-LAYERS = ("sim", "perception", "learning", "behavior", "tasks", "apps")
+LAYERS = ("sim", "perception", "learning", "behavior", "tasks", "apps", "cli")
 #: Top-level modules and the layer they stand at: ``odin_mj.suite`` re-exports the tasks'
 #: dm_control suite (as ``dm_control.suite`` does); ``__init__`` only names entry points.
 TOP_LEVEL = {"__init__": LAYERS.index("tasks"), "suite": LAYERS.index("tasks")}
-MUJOCO_FREE = ("learning", "behavior", "perception/camera.py", "perception/sonar.py")
+MUJOCO_FREE = (
+    "learning",
+    "behavior",
+    "perception/camera.py",
+    "perception/tracker.py",
+    "perception/sonar.py",
+)
 
 
 def _modules():

@@ -6,7 +6,6 @@ import shutil
 import numpy as np
 import pytest
 
-from odin_mj.apps.cli import main
 from odin_mj.apps.mission import (
     OBSTACLE_WEIGHTS,
     TARGET_WEIGHTS,
@@ -15,7 +14,8 @@ from odin_mj.apps.mission import (
     run_mission,
 )
 from odin_mj.behavior.coordination import COORDINATORS
-from odin_mj.learning.learner import WeightsError
+from odin_mj.cli import main
+from odin_mj.learning.checkpoint import WeightsError
 from odin_mj.sim.render import read_mp4_frame_count
 
 METRIC_KEYS = {

@@ -15,16 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from odin_mj.learning.checkpoint import MAGIC
-from odin_mj.learning.learner import (
-    NeuralQLearner,
-    NQLConfig,
-    WeightsError,
-    init_ranges,
-    read_checkpoint,
-    upgrade_payload,
-    write_checkpoint,
-)
+from odin_mj.learning.checkpoint import MAGIC, WeightsError, read_checkpoint, write_checkpoint
+from odin_mj.learning.config import NQLConfig
+from odin_mj.learning.learner import NeuralQLearner, init_ranges, upgrade_payload
 from odin_mj.learning.network import MLP
 
 try:  # torch is the reference the numpy network is checked against; the package needs none
@@ -40,20 +33,18 @@ WEIGHTS = REPO / "odin_mj" / "weights"
 
 PAPER = NQLConfig.paper()
 SONQL = NQLConfig.sonql()
-# Every switch on at once, so checkpoints and determinism cover all the learner's state.
+# Every switch of the torch comparison learner on at once, so checkpoints and determinism
+# cover all the learner's state.
 EVERYTHING = NQLConfig.paper(
-    hidden_activation="tanh",
     input_scaling=True,
     replay_size=64,
-    replay_replace="nearest",
     replay_priority=0.6,
     updates_per_step=2,
-    target_tau=0.05,
-    double_q=True,
+    target_period=7,
     action_gap=0.3,
-    td_clip=2.0,
     optimizer="adam",
     learning_rate=0.003,
+    lr_decay_updates=50,
 )
 CONFIGS = [PAPER, SONQL, EVERYTHING]
 IDS = ["paper", "sonql", "everything"]
@@ -124,7 +115,7 @@ def test_paper_presets_match_tables() -> None:
     for cfg in (tf, oa):
         assert (cfg.alpha, cfg.gamma, cfg.epsilon) == (0.1, 0.9, 0.2)
         assert not cfg.input_scaling and cfg.replay_size == 0 and cfg.optimizer == "sgd"
-        assert cfg.target_period == 0 and cfg.target_tau == 0 and not cfg.double_q
+        assert cfg.target_period == 0 and cfg.action_gap == 0.0
     assert NeuralQLearner(2, tf).actions[1] - NeuralQLearner(2, tf).actions[0] == pytest.approx(0.1)
 
 
@@ -137,7 +128,7 @@ def test_sgd_presets_keep_the_tables_networks_and_sgd(preset: str) -> None:
     assert (tf.hidden, oa.hidden) == ((4, 2), (5, 3))  # Tables II and I
     for cfg in (tf, oa):
         assert (cfg.optimizer, cfg.alpha, cfg.gamma, cfg.epsilon) == ("sgd", 0.1, 0.9, 0.2)
-        assert not cfg.input_scaling and cfg.hidden_activation == "logistic"
+        assert not cfg.input_scaling
         assert (cfg.replay_size, cfg.updates_per_step, cfg.target_period) == (10000, 4, 100)
         assert cfg.action_gap == 0.5
         recycling = preset == "sonql-recycle"
@@ -151,19 +142,15 @@ def test_sgd_presets_keep_the_tables_networks_and_sgd(preset: str) -> None:
 def test_config_dict_round_trip() -> None:
     for cfg in (*CONFIGS, NQLConfig.paper("obstacle_avoidance")):
         assert NQLConfig.from_dict(cfg.to_dict()) == cfg
-    # Configs written before the rename (shipped weights, old runs' convergence.json).
-    old = {
-        ("activation" if k == "hidden_activation" else k): v
-        for k, v in EVERYTHING.to_dict().items()
-    }
-    assert NQLConfig.from_dict(old) == EVERYTHING
-    with pytest.raises(ValueError, match="both"):
-        NQLConfig.from_dict({**EVERYTHING.to_dict(), "activation": "tanh"})
-    with pytest.raises(ValueError, match="hidden_activation"):
-        NQLConfig(hidden_activation="relu")
+    # Configs written before the rename and before the removal (shipped weights, old runs'
+    # convergence.json) hold "activation" or "hidden_activation" at "logistic": dropped.
+    for key in ("activation", "hidden_activation"):
+        assert NQLConfig.from_dict({**EVERYTHING.to_dict(), key: "logistic"}) == EVERYTHING
+        with pytest.raises(ValueError, match=f"{key}='tanh' was removed"):
+            NQLConfig.from_dict({**EVERYTHING.to_dict(), key: "tanh"})
     with pytest.raises(ValueError, match="unknown"):
         NQLConfig.from_dict({**PAPER.to_dict(), "momentum": 0.9})
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="odd"):
         NQLConfig(n_actions=20)
 
 
@@ -182,12 +169,11 @@ def test_initial_preactivations_sit_between_linear_and_saturated_zones() -> None
 
 
 # -- arithmetic ------------------------------------------------------------------------------
-def torch_forward(params: list[Any], x: Any, logistic: bool = True) -> Any:
-    """The reference network written in torch: sigmoid (or tanh) hidden layers, linear out."""
-    unit = torch.sigmoid if logistic else torch.tanh
+def torch_forward(params: list[Any], x: Any) -> Any:
+    """The reference network written in torch: sigmoid hidden layers, linear out."""
     h = x
     for i in range(0, len(params) - 2, 2):
-        h = unit(h @ params[i].T + params[i + 1])
+        h = torch.sigmoid(h @ params[i].T + params[i + 1])
     return h @ params[-2].T + params[-1]
 
 
@@ -197,26 +183,24 @@ def test_numpy_forward_matches_torch(cfg: NQLConfig) -> None:
     learner = NeuralQLearner(2, cfg, seed=3)
     train(learner, random_transitions(50))
     params = [torch.from_numpy(w) for w in learner.weights()]
-    logistic = cfg.hidden_activation == "logistic"
     state = np.array([1.2, -0.1])
     scaled = state / np.array(cfg.input_range) if cfg.input_scaling else state
     x = torch.from_numpy(np.column_stack([np.tile(scaled, (cfg.n_actions, 1)), learner.actions]))
-    q_torch = torch_forward(params, x, logistic)[:, 0].numpy()
+    q_torch = torch_forward(params, x)[:, 0].numpy()
     # The batched pass over the action set runs in float32 (MLP.q_action_set); the Q of one
     # sampled action (``q``, the gradient path) in float64.
     np.testing.assert_allclose(learner.q_values(state), q_torch, rtol=1e-5, atol=1e-5)
     x1 = torch.tensor([[*scaled, 0.37]], dtype=torch.float64)
     assert learner.q(state, 0.37) == pytest.approx(
-        float(torch_forward(params, x1, logistic)[0, 0]), abs=1e-12
+        float(torch_forward(params, x1)[0, 0]), abs=1e-12
     )
 
 
 @needs_torch
-@pytest.mark.parametrize("unit", ["logistic", "tanh"])
-def test_backprop_matches_torch_autograd(unit: str) -> None:
+def test_backprop_matches_torch_autograd() -> None:
     """MLP.forward and MLP.backprop against torch autograd on a batch and an arbitrary loss."""
     rng = np.random.default_rng(0)
-    net = MLP(4, (5, 3), unit)
+    net = MLP(4, (5, 3))
     flat = rng.normal(size=net.n_params)
     params = net.views(flat)
     x = rng.normal(size=(7, 4))
@@ -225,7 +209,7 @@ def test_backprop_matches_torch_autograd(unit: str) -> None:
     grads = net.views(np.zeros(net.n_params))
     net.backprop(params, acts, weights * acts[-1], grads)
     ref = [torch.from_numpy(p.copy()).requires_grad_(True) for p in params]
-    q = torch_forward(ref, torch.from_numpy(x), unit == "logistic")
+    q = torch_forward(ref, torch.from_numpy(x))
     (0.5 * (torch.from_numpy(weights) * q * q).sum()).backward()
     np.testing.assert_allclose(acts[-1], q.detach().numpy(), rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(net.output(params, x), q.detach().numpy()[:, 0], atol=1e-13)
@@ -234,12 +218,11 @@ def test_backprop_matches_torch_autograd(unit: str) -> None:
 
 
 @needs_torch
-@pytest.mark.parametrize("unit", ["logistic", "tanh"])
-def test_the_saturation_penalty_gradient_matches_torch_autograd(unit: str) -> None:
+def test_the_saturation_penalty_gradient_matches_torch_autograd() -> None:
     """backprop's ``saturation`` term: the gradient of c * mean over rows of the sum over
     hidden units of max(|z| - m, 0)^2 (z the pre-activation), added to the loss's."""
     rng = np.random.default_rng(1)
-    net = MLP(4, (5, 3), unit)
+    net = MLP(4, (5, 3))
     flat = 2.0 * rng.normal(size=net.n_params)  # large weights: many units beyond the margin
     params = net.views(flat)
     x = 2.0 * rng.normal(size=(9, 4))
@@ -249,12 +232,11 @@ def test_the_saturation_penalty_gradient_matches_torch_autograd(unit: str) -> No
     grads = net.views(np.zeros(net.n_params))
     net.backprop(params, acts, weights * acts[-1], grads, saturation=(c, m))
     ref = [torch.from_numpy(p.copy()).requires_grad_(True) for p in params]
-    unit_fn = torch.sigmoid if unit == "logistic" else torch.tanh
     h, penalty = torch.from_numpy(x), 0.0
     for i in range(0, len(ref) - 2, 2):
         z = h @ ref[i].T + ref[i + 1]
         penalty = penalty + (torch.clamp(z.abs() - m, min=0.0) ** 2).sum()
-        h = unit_fn(z)
+        h = torch.sigmoid(z)
     q = h @ ref[-2].T + ref[-1]
     loss = 0.5 * (torch.from_numpy(weights) * q * q).sum() + c * penalty / len(x)
     loss.backward()
@@ -443,7 +425,7 @@ def test_resume_from_checkpoint_equals_uninterrupted_run(cfg: NQLConfig, tmp_pat
     assert_same_learner(first, resumed)
     assert_same_tree(resumed.checkpoint(), halfway)
     if cfg.replay_size:
-        assert resumed._replay.count == min(120, cfg.replay_size)
+        assert resumed.replay.count == min(120, cfg.replay_size)
     train(resumed, data[120:])
     assert_same_learner(straight, resumed)
     # and the file a resumed run writes is the uninterrupted run's, byte for byte
@@ -537,29 +519,24 @@ def _with_dormant_unit(cfg: NQLConfig, layer: int, unit: int) -> NeuralQLearner:
     saturated (a huge bias: its output is constant over every input)."""
     learner = NeuralQLearner(2, cfg, seed=4)
     for s, a, r, s2 in random_transitions(150):
-        learner._replay.push(learner._scaled(s), a, r, learner._scaled(s2), False)
-    learner._params[2 * layer][unit] = 0.0
-    learner._params[2 * layer + 1][unit] = 30.0
+        learner.replay.push(learner._scaled(s), a, r, learner._scaled(s2))
+    learner.params[2 * layer][unit] = 0.0
+    learner.params[2 * layer + 1][unit] = 30.0
     learner._form_online = None
     return learner
 
 
 @pytest.mark.parametrize("mirror", [False, True])
-@pytest.mark.parametrize("unit", ["logistic", "tanh"])
 @pytest.mark.parametrize("layer", [0, 1])
-def test_recycling_renews_a_dormant_unit_and_keeps_the_function(
-    unit: str, layer: int, mirror: bool
-) -> None:
-    cfg = NQLConfig.paper(
-        replay_size=200, recycle_period=10, hidden_activation=unit, mirror_symmetric=mirror
-    )
+def test_recycling_renews_a_dormant_unit_and_keeps_the_function(layer: int, mirror: bool) -> None:
+    cfg = NQLConfig.paper(replay_size=200, recycle_period=10, mirror_symmetric=mirror)
     learner = _with_dormant_unit(cfg, layer, unit=1)
-    states = learner._replay.states[:150]
-    q_before, before = learner._q_all(states), learner.weights()
+    states = learner.replay.states[:150]
+    q_before, before = learner.q_all(states), learner.weights()
     assert learner._recycle() == 1 and learner.n_recycled == 1
     after = learner.weights()
     # the function is kept (the constant unit's share moved into the next layer's bias) ...
-    np.testing.assert_allclose(learner._q_all(states), q_before, atol=1e-5)
+    np.testing.assert_allclose(learner.q_all(states), q_before, atol=1e-5)
     # ... the unit has fresh incoming weights within the initial range and no outgoing ones
     r = init_ranges(cfg)[layer]
     assert np.all(np.abs(after[2 * layer][1]) <= r) and abs(after[2 * layer + 1][1]) <= r
@@ -575,59 +552,6 @@ def test_recycling_renews_a_dormant_unit_and_keeps_the_function(
     assert not np.array_equal(learner.weights()[2 * layer][1], after[2 * layer][1])
 
 
-def test_recycle_slope_renews_a_unit_on_its_plateau_that_recycle_std_keeps() -> None:
-    """A unit far out on its plateau still varies a little (above recycle_std) but passes
-    almost no gradient; recycle_slope catches it, 0 (the default) does not, and Q moves by no
-    more than the unit's own variation times its outgoing weight."""
-    base = NQLConfig.paper(replay_size=200, recycle_period=10)
-    learners = {}
-    for slope in (0.0, 0.03):
-        learner = _with_dormant_unit(dataclasses.replace(base, recycle_slope=slope), 0, unit=1)
-        learner._params[0][1] = [1.0, 0.0, 0.0]  # the error input alone, far below zero
-        learner._params[1][1] = -6.2
-        learner._form_online = None
-        learners[slope] = learner
-    x = learners[0.0]._recycle_inputs()
-    h = learners[0.0]._net.forward(learners[0.0]._params, x)[1][:, 1]
-    assert h.std() / 0.5 > base.recycle_std  # the premise: recycle_std alone keeps it ...
-    assert (h * (1 - h)).mean() / 0.25 < 0.03  # ... though its slope is below 3 %
-    assert learners[0.0]._recycle() == 0
-    keep = learners[0.03]
-    states = keep._replay.states[:150]
-    q_before, w_out = keep._q_all(states), keep.weights()[2][:, 1].copy()
-    assert keep._recycle() == 1 and keep.n_recycled == 1
-    bound = np.abs(w_out).sum() * np.abs(h - h.mean()).max() * np.abs(keep.weights()[4]).sum()
-    assert np.abs(keep._q_all(states) - q_before).max() <= bound + 1e-9
-    assert np.all(keep.weights()[2][:, 1] == 0.0)
-    with pytest.raises(ValueError, match="recycle_slope"):
-        NQLConfig.paper(replay_size=10, recycle_period=100, recycle_slope=1.0)
-    with pytest.raises(ValueError, match="recycle_slope"):
-        NQLConfig.paper(replay_size=10, recycle_period=100, recycle_slope=-0.1)
-    with pytest.raises(ValueError, match="recycle_slope needs recycle_period"):
-        NQLConfig.paper(replay_size=10, recycle_slope=0.03)
-
-
-def test_recycle_max_q_spread_holds_recycling_while_q_depends_on_the_action() -> None:
-    """The same dormant unit is renewed while Q's spread over the actions is below the gate
-    and kept when it is above; the gate's config is checked."""
-    base = NQLConfig.paper(replay_size=200, recycle_period=10)
-    probe = _with_dormant_unit(base, 1, unit=0)
-    states = probe._replay.states[probe._replay.newest(base.recycle_samples)]
-    q = probe._q_all(states)
-    spread = float((q.max(axis=1) - q.min(axis=1)).mean())
-    assert spread > 0
-    for gate, renewed in ((spread * 1.01, 1), (spread * 0.99, 0)):
-        learner = _with_dormant_unit(
-            dataclasses.replace(base, recycle_max_q_spread=gate), 1, unit=0
-        )
-        assert learner._recycle() == renewed, gate
-    for bad in (-0.1, float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="recycle_max_q_spread"):
-            NQLConfig.paper(replay_size=10, recycle_period=100, recycle_max_q_spread=bad)
-    with pytest.raises(ValueError, match="recycle_max_q_spread needs recycle_period"):
-        NQLConfig.paper(replay_size=10, recycle_max_q_spread=0.04)
-
-
 def test_recycling_leaves_active_units_and_runs_on_its_period() -> None:
     cfg = NQLConfig.paper(replay_size=200, recycle_period=10)
     learner = NeuralQLearner(2, cfg, seed=4)
@@ -641,65 +565,12 @@ def test_recycling_leaves_active_units_and_runs_on_its_period() -> None:
     assert calls == [10, 20]  # every recycle_period updates (one minibatch per update here)
 
 
-@pytest.mark.parametrize("gap", [0.0, 0.5])
-def test_q_scale_is_the_rewards_scaled_down(gap: float) -> None:
-    """A network learning Q / c from rewards r follows the same weights as one learning Q from
-    r / c; its Q values, TD errors and init_q are in Q's units (c times the other's)."""
-    c = 10.0
-    base = dict(replay_size=50, updates_per_step=2, target_period=7, action_gap=gap, init_q=3.0)
-    scaled = NeuralQLearner(2, NQLConfig.paper(q_scale=c, **base), seed=2)
-    plain = NeuralQLearner(2, NQLConfig.paper(**{**base, "init_q": 3.0 / c}), seed=2)
-    for s, a, r, s2 in random_transitions(120):
-        td_scaled = scaled.update(s, a, r, s2)
-        td_plain = plain.update(s, a, r / c, s2)
-        assert td_scaled == pytest.approx(c * td_plain, rel=1e-6, abs=1e-9)
-    for w_scaled, w_plain in zip(scaled.weights(), plain.weights(), strict=True):
-        np.testing.assert_allclose(w_scaled, w_plain, rtol=1e-7, atol=1e-9)
-    s = [0.7, -0.1]
-    np.testing.assert_allclose(scaled.q_values(s), c * plain.q_values(s), rtol=1e-6)
-    assert scaled.q(s, 0.3) == pytest.approx(c * plain.q(s, 0.3), rel=1e-9)
-    assert scaled.greedy(s) == plain.greedy(s)
-    with pytest.raises(ValueError, match="q_scale"):
-        NQLConfig.paper(q_scale=0.0)
-
-
 def _one_step(cfg: NQLConfig) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """A learner of seed 6's weights before and after one update on the same transition."""
     learner = NeuralQLearner(2, cfg, seed=6)
     before = learner.weights()
     learner.update([0.4, 0.05], 0.3, 1.0, [0.2, 0.05])
     return before, learner.weights()
-
-
-def test_weight_decay_adds_the_l2_gradient() -> None:
-    """One SGD step with weight decay wd = the plain step plus lr * wd * the parameters."""
-    wd = 0.01
-    before, plain = _one_step(PAPER)
-    _, decayed = _one_step(NQLConfig.paper(weight_decay=wd))
-    for w0, w_plain, w_decayed in zip(before, plain, decayed, strict=True):
-        np.testing.assert_allclose(w_decayed, w_plain - PAPER.alpha * wd * w0, atol=1e-12)
-    with pytest.raises(ValueError, match="weight_decay"):
-        NQLConfig.paper(weight_decay=-1.0)
-
-
-def test_output_bias_rate_scales_only_the_output_bias_step() -> None:
-    """One SGD step with output_bias_rate k: every parameter moves as in the plain step but
-    the output bias, which moves k times as far; 1 is the plain step itself."""
-    k = 10.0
-    before, plain = _one_step(PAPER)
-    *w_plain, b_plain = plain
-    *w_fast, b_fast = _one_step(NQLConfig.paper(output_bias_rate=k))[1]
-    for a, b in zip(w_plain, w_fast, strict=True):
-        np.testing.assert_array_equal(a, b)
-    assert np.all(b_plain != before[-1])
-    np.testing.assert_allclose(b_fast - before[-1], k * (b_plain - before[-1]), rtol=1e-12)
-    for a, b in zip(plain, _one_step(NQLConfig.paper(output_bias_rate=1.0))[1], strict=True):
-        np.testing.assert_array_equal(a, b)
-    for bad in (0.0, -1.0, float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="output_bias_rate"):
-            NQLConfig.paper(output_bias_rate=bad)
-    with pytest.raises(ValueError, match="output_bias_rate"):
-        NQLConfig.paper(optimizer="adam", learning_rate=1e-3, output_bias_rate=2.0)
 
 
 def test_recycling_config_is_checked() -> None:
@@ -711,19 +582,14 @@ def test_recycling_config_is_checked() -> None:
         NQLConfig.paper(replay_size=10, recycle_period=-1)
 
 
-@pytest.mark.parametrize("bootstrap", ["max", "expected"])
-def test_bootstrap_value_of_the_next_state(bootstrap: str) -> None:
-    """TD = r + gamma * V(s') - Q(s, a), V the greedy max or the epsilon-greedy expectation."""
-    config = NQLConfig.paper(bootstrap=bootstrap, epsilon=0.2)
-    learner = NeuralQLearner(2, config, seed=5)
+def test_td_error_bootstraps_on_the_greedy_value_of_the_next_state() -> None:
+    """TD = r + gamma * max_a' Q(s', a') - Q(s, a) (Q-learning, Fig. 4 (e))."""
+    learner = NeuralQLearner(2, PAPER, seed=5)
     s, a, r, s2 = [0.4, 0.05], 0.3, 1.0, [-0.7, 0.1]
     q_next = learner.q_values(s2)
-    v_next = q_next.max() if bootstrap == "max" else 0.8 * q_next.max() + 0.2 * q_next.mean()
-    expected_td = r + 0.9 * v_next - learner.q(s, a)
+    expected_td = r + 0.9 * q_next.max() - learner.q(s, a)
     assert learner.update(s, a, r, s2) == pytest.approx(expected_td, rel=1e-12)
-    assert q_next.max() - q_next.mean() > 1e-6  # the two targets differ here
-    with pytest.raises(ValueError, match="bootstrap"):
-        NQLConfig(bootstrap="mean")
+    assert q_next.max() - q_next.mean() > 1e-6  # the max is not some other summary of Q(s')
 
 
 def test_checkpoint_file_is_readable_by_others(tmp_path: Path) -> None:
@@ -757,7 +623,7 @@ def test_checkpoint_file_follows_the_documented_format(tmp_path: Path) -> None:
         assert tree["metadata"] == {"episode": 1} and tree["n_updates"] == 4 * 40  # 4 per step
         assert tree["network"][0] == {"__ndarray__": "network/0"}
         np.testing.assert_array_equal(npz["network/0"], learner.weights()[0])
-        np.testing.assert_array_equal(npz["replay/states"], learner._replay.states)
+        np.testing.assert_array_equal(npz["replay/states"], learner.replay.states)
 
 
 def test_checkpoint_payload_types_round_trip(tmp_path: Path) -> None:
@@ -822,7 +688,7 @@ def test_wrong_format_file_raises_weights_error(kind: str, tmp_path: Path) -> No
 def _version_1_file(learner: NeuralQLearner, path: Path) -> None:
     """What the torch-based writer wrote before version 2: magic v1, SHA-256, torch.save of the
     payload with tensors, the network as a torch.nn.Sequential state_dict, the old key
-    "activation" in the config."""
+    "activation" (a field since removed, at its default) in the config."""
     from collections import OrderedDict
 
     def tensors(obj: Any) -> Any:
@@ -837,9 +703,7 @@ def _version_1_file(learner: NeuralQLearner, path: Path) -> None:
         (f"{2 * (i // 2)}.{'weight' if i % 2 == 0 else 'bias'}", torch.from_numpy(p))
         for i, p in enumerate(params)
     )
-    data["config"] = {
-        ("activation" if k == "hidden_activation" else k): v for k, v in data["config"].items()
-    }
+    data["config"] = {**data["config"], "activation": "logistic"}
     data["format_version"] = 1
     buffer = io.BytesIO()
     torch.save({**data, "metadata": {"episode": 2}}, buffer)
@@ -888,7 +752,8 @@ def _without_torch(code: str) -> subprocess.CompletedProcess:
 def test_learner_needs_no_torch() -> None:
     code = (
         "import odin_mj.learning.learner as L\n"
-        "l = L.NeuralQLearner(2, L.NQLConfig.sonql(), 0)\n"
+        "from odin_mj.learning.config import NQLConfig\n"
+        "l = L.NeuralQLearner(2, NQLConfig.sonql(), 0)\n"
         "l.update([0.1, 0.0], 0.2, 1.0, [0.0, 0.0])\n"
         "print(l.greedy([0.1, 0.0]))\n"
     )
@@ -901,7 +766,8 @@ def test_shipped_weights_are_version_2_and_load_without_torch(name: str) -> None
     assert (WEIGHTS / name).read_bytes().startswith(MAGIC)
     code = (
         "from pathlib import Path\n"
-        "from odin_mj.learning.learner import NeuralQLearner, read_checkpoint\n"
+        "from odin_mj.learning.checkpoint import read_checkpoint\n"
+        "from odin_mj.learning.learner import NeuralQLearner\n"
         f"data = read_checkpoint(Path('odin_mj/weights/{name}'))\n"
         "for dof, state in data['learners'].items():\n"
         "    learner = NeuralQLearner.from_checkpoint(state, source=dof)\n"

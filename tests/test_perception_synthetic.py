@@ -14,12 +14,12 @@ import pytest
 
 from odin_mj.perception.camera import (
     DESIRED_TARGET_POSITION_BODY,
-    AlphaBetaFilter,
     Detection,
     TargetDetector,
     target_state,
     water_attenuation,
 )
+from odin_mj.perception.tracker import AlphaBetaFilter
 
 W, H = 160, 120
 FOVY = 60.0

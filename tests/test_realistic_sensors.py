@@ -112,7 +112,8 @@ def test_camera_noise_and_turbidity_change_the_image():
 
 
 def test_cli_realistic_sensors_flag_selects_the_realistic_profile():
-    from odin_mj.apps.cli import _mission_config, build_parser
+    from odin_mj.cli import build_parser
+    from odin_mj.cli.faults import mission_config as _mission_config
     from odin_mj.perception.pipeline import PerceptionConfig
 
     parser = build_parser()

@@ -87,7 +87,7 @@ def test_no_collision_with_the_shipped_weights(missions, path):
 
 def _short_fig11(tmp_path: Path, learner: str) -> list[list[float]]:
     """Fig. 11's first two trials (the seeds of the documented 13-trial runs), 5 episodes."""
-    from odin_mj.apps.cli import main
+    from odin_mj.cli import main
 
     out = tmp_path / learner
     argv = ["train", "target-following", "--dof", "x", "--trials", "2", "--episodes", "5"]

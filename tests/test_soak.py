@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_mj.apps.cli import main
 from odin_mj.apps.missionlog import BLOCK_ROWS, MISSION_SIGNALS, MissionLog
+from odin_mj.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -131,7 +131,7 @@ def test_interrupted_mission_leaves_no_finished_outputs(tmp_path, sig, video):
     cmd = [
         sys.executable,
         "-m",
-        "odin_mj.apps.cli",
+        "odin_mj.cli",
         "mission",
         "--seconds",
         "600",
@@ -177,7 +177,7 @@ def test_ctrl_c_inside_a_ctypes_call_is_still_an_interruption(monkeypatch, capsy
     SIGTERM's does (the video test caught it once under load): exit 130, no traceback."""
     import ctypes
 
-    from odin_mj.apps import cli
+    from odin_mj import cli
 
     def run_hit_in_a_c_call(args):  # noqa: ANN001, ARG001
         try:
@@ -204,7 +204,7 @@ def test_sigterm_inside_a_ctypes_call_is_still_an_interruption(monkeypatch, caps
     still exit 143 with the one interruption line, not a traceback (seen once in CI)."""
     import ctypes
 
-    from odin_mj.apps import cli
+    from odin_mj import cli
 
     def run_hit_in_a_c_call(args):  # noqa: ANN001, ARG001
         try:

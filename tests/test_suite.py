@@ -135,3 +135,29 @@ def test_reward_colours_the_hull_only_when_asked():
         plain.physics.named.model.mat_rgba["self"],
         plain.physics.named.model.mat_rgba["self_default"],
     )
+
+
+def test_the_percept_is_public_and_read_only_and_close_releases_the_perception():
+    env = suite.load("odin", "follow", task_kwargs={"random": 1, "time_limit": 3.0})
+    task = env.task
+    assert task.percept is None and task.perception is None  # made at the first reset
+    ts = env.reset()
+    np.testing.assert_array_equal(ts.observation["target_error"], task.percept.target.error)
+    with pytest.raises(AttributeError):
+        task.percept = None
+    first = task.perception
+    task.close()
+    assert task.perception is None
+    ts = env.reset()  # the next reset makes a new one
+    assert task.perception is not None and task.perception is not first
+    np.testing.assert_array_equal(ts.observation["target_error"], task.percept.target.error)
+    task.reseed(5)
+    assert task.seed == 5 and task.perception is None
+    env.close()
+
+
+def test_the_suite_tables_are_the_registrys():
+    assert set(suite.ALL_TASKS) <= set(suite.SUITE)
+    env = suite.SUITE[("odin", "follow_x")](random=0, time_limit=2.0)
+    assert list(env.action_spec().shape) == [1]
+    env.close()

@@ -1,10 +1,10 @@
-"""``odin-mj train mission`` (odin_mj.apps.train_mission): its target paths, a short run and its
-resume."""
+"""``odin-mj train mission`` (odin_mj.apps.train_mission): its target paths
+(odin_mj.apps.mission_paths), a short run and its resume."""
 
 import numpy as np
 import pytest
 
-from odin_mj.apps import train_mission
+from odin_mj.apps import mission_paths
 from odin_mj.apps.train import TrainConfig, run_trial
 from odin_mj.learning.checkpoint import read_checkpoint
 from odin_mj.tasks.pathgen import generate_path
@@ -15,10 +15,14 @@ def _cfg(**kw) -> TrainConfig:
     return TrainConfig(**{**base, **kw})
 
 
+def _path(cfg: TrainConfig, trial: int, episode: int):
+    return mission_paths.episode_path(cfg.mission_path, cfg.path_seed, trial, episode)
+
+
 @pytest.mark.parametrize("seed", [-3, 1, 2026, 1.5, True, "7"])
 def test_random_paths_refuse_bad_seeds_and_the_benchmarks_seeds(seed):
     with pytest.raises(ValueError, match="path seed"):
-        train_mission.check_path_seed(seed)
+        mission_paths.check_path_seed(seed)
     with pytest.raises(ValueError, match="path seed"):
         _cfg(mission_path="random", path_seed=seed)
 
@@ -45,9 +49,7 @@ def test_a_csv_named_like_random_is_a_file():
 
 def test_random_paths_give_each_episode_of_each_trial_its_own_generated_path():
     cfg = _cfg(mission_path="random", path_seed=7)
-    paths = {
-        (k, e): train_mission.episode_path(cfg, k, e).waypoints for k in (0, 1) for e in (0, 1)
-    }
+    paths = {(k, e): _path(cfg, k, e).waypoints for k in (0, 1) for e in (0, 1)}
     for (k, e), waypoints in paths.items():
         np.testing.assert_array_equal(waypoints, generate_path(7, k * 10000 + e).path.waypoints)
     rows = [w.tobytes() for w in paths.values()]
@@ -55,8 +57,8 @@ def test_random_paths_give_each_episode_of_each_trial_its_own_generated_path():
     default = _cfg()
     for e in (0, 1):  # a named path is the same in every episode
         np.testing.assert_array_equal(
-            train_mission.episode_path(default, 0, e).waypoints,
-            train_mission.episode_path(default, 1, 3).waypoints,
+            _path(default, 0, e).waypoints,
+            _path(default, 1, 3).waypoints,
         )
 
 
@@ -99,7 +101,7 @@ def test_a_list_of_paths_is_cycled_episode_by_episode():
     ]
     for episode in range(7):
         np.testing.assert_array_equal(
-            train_mission.episode_path(cfg, 2, episode).waypoints,
+            _path(cfg, 2, episode).waypoints,
             expected[episode % 3].waypoints,
         )
 
@@ -107,12 +109,12 @@ def test_a_list_of_paths_is_cycled_episode_by_episode():
 def test_a_random_item_in_a_cycle_draws_its_episodes_path():
     cfg = _cfg(mission_path="train-y,random", path_seed=7)
     np.testing.assert_array_equal(
-        train_mission.episode_path(cfg, 1, 3).waypoints,
+        _path(cfg, 1, 3).waypoints,
         generate_path(7, 10003).path.waypoints,
     )
     np.testing.assert_array_equal(
-        train_mission.episode_path(cfg, 1, 2).waypoints,
-        train_mission.episode_path(cfg, 0, 0).waypoints,
+        _path(cfg, 1, 2).waypoints,
+        _path(cfg, 0, 0).waypoints,
     )
 
 

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from odin_mj.apps.cli import main
 from odin_mj.apps.train import TrainConfig, run_trial
+from odin_mj.cli import main
 
 
 def test_train_smoke_run_writes_valid_convergence(tmp_path):
@@ -56,15 +56,15 @@ def test_resuming_equals_an_uninterrupted_run(tmp_path):
 def test_each_behavior_has_its_default_learner_named_in_the_run_config():
     """Target following learns on Table II's 4-2 network by default (sonql-sat); obstacle
     avoidance and train mission keep sonql-gap. The resolved name is the config's."""
-    from odin_mj.apps.train import _nql_config
+    from odin_mj.apps.trial import nql_config
 
     follow = TrainConfig()
     assert follow.learner == "sonql-sat" and follow.to_dict()["learner"] == "sonql-sat"
-    nql = _nql_config(follow)
+    nql = nql_config(follow)
     assert nql.hidden == (4, 2) and nql.optimizer == "sgd"
     assert (nql.saturation_penalty, nql.saturation_margin) == (0.01, 3.0)
     assert TrainConfig("obstacle-avoidance", "all").learner == "sonql-gap"
-    assert _nql_config(TrainConfig("obstacle-avoidance", "all")).hidden == (32, 32)
+    assert nql_config(TrainConfig("obstacle-avoidance", "all")).hidden == (32, 32)
     assert TrainConfig("mission", "all").learner == "sonql-gap"
     assert TrainConfig(learner="paper").learner == "paper"
 
@@ -72,20 +72,20 @@ def test_each_behavior_has_its_default_learner_named_in_the_run_config():
 def test_learner_overrides_replace_preset_fields_and_bad_ones_fail(tmp_path, capsys):
     import pytest
 
-    from odin_mj.apps.train import _nql_config
+    from odin_mj.apps.trial import nql_config
 
     cfg = TrainConfig(
         learner="sonql-gap", learner_overrides={"replay_priority": 0.0, "hidden": [8, 8]}
     )
-    nql = _nql_config(cfg)
+    nql = nql_config(cfg)
     assert nql.replay_priority == 0.0 and nql.hidden == (8, 8)
     assert nql.optimizer == "adam"  # the rest of the sonql-wide preset is kept
-    default = _nql_config(TrainConfig(learner="sonql-gap"))  # with the own-velocity input
+    default = nql_config(TrainConfig(learner="sonql-gap"))  # with the own-velocity input
     assert default.hidden == (32, 32) and default.action_gap == 0.95
     assert default.updates_per_step == 2
-    two_inputs = _nql_config(TrainConfig(learner="sonql-gap", own_velocity_input=False))
+    two_inputs = nql_config(TrainConfig(learner="sonql-gap", own_velocity_input=False))
     assert two_inputs == dataclasses.replace(default, input_range=(3.0, 0.3))
-    assert _nql_config(TrainConfig(learner="sonql-wide")).action_gap == 0.0
+    assert nql_config(TrainConfig(learner="sonql-wide")).action_gap == 0.0
     with pytest.raises(ValueError, match="unknown learner overrides"):
         TrainConfig(learner_overrides={"no_such_field": 1})
     with pytest.raises(ValueError, match="epsilon"):
@@ -165,7 +165,7 @@ def test_sigterm_stops_the_training_workers(tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "odin_mj.apps.cli",
+        "odin_mj.cli",
         "train",
         "target-following",
         "--trials",
@@ -199,7 +199,7 @@ def test_sigterm_stops_the_training_workers(tmp_path):
 
 def test_own_velocity_and_saturated_reset_switches(tmp_path):
 
-    from odin_mj.apps.train import _nql_config
+    from odin_mj.apps.trial import nql_config
     from odin_mj.sim.control import MAX_SPEED_MPS
 
     # Training settings, not presets: on by default for target following, whatever the
@@ -208,7 +208,7 @@ def test_own_velocity_and_saturated_reset_switches(tmp_path):
     assert TrainConfig(learner="paper").uses_own_velocity
     paper = TrainConfig(learner="paper", own_velocity_input=False, saturated_reset=False)
     assert not paper.uses_own_velocity and not paper.uses_saturated_reset
-    assert _nql_config(paper).input_range == (3.0, 0.3)  # Table II
+    assert nql_config(paper).input_range == (3.0, 0.3)  # Table II
     assert not TrainConfig(own_velocity_input=False).uses_own_velocity
     assert not TrainConfig("obstacle-avoidance", "all").uses_own_velocity
     cfg = TrainConfig(
@@ -219,8 +219,8 @@ def test_own_velocity_and_saturated_reset_switches(tmp_path):
         episodes=1,
     )
     assert cfg.uses_own_velocity and cfg.uses_saturated_reset
-    assert _nql_config(cfg) == _nql_config(TrainConfig(learner="sonql-gap"))  # the defaults
-    assert _nql_config(cfg).input_range == (3.0, 0.3, MAX_SPEED_MPS)
+    assert nql_config(cfg) == nql_config(TrainConfig(learner="sonql-gap"))  # the defaults
+    assert nql_config(cfg).input_range == (3.0, 0.3, MAX_SPEED_MPS)
     assert not TrainConfig("obstacle-avoidance", own_velocity_input=True).uses_own_velocity
     result = run_trial(cfg, 0, tmp_path / "run")
     assert len(result["episode_rewards"]) == 1
@@ -237,10 +237,10 @@ def test_own_velocity_and_saturated_reset_switches(tmp_path):
 def test_recycling_learners_report_their_recycled_units(tmp_path):
     """A trial of a recycling learner (sonql-recycle: checks every 100 updates, 4 a period)
     says how many units it renewed; the others' results keep their keys."""
-    from odin_mj.apps.train import _nql_config
+    from odin_mj.apps.trial import nql_config
 
     cfg = TrainConfig(learner="sonql-recycle", iterations=30, episodes=1)
-    assert _nql_config(cfg).hidden == (4, 2) and _nql_config(cfg).recycle_period == 100
+    assert nql_config(cfg).hidden == (4, 2) and nql_config(cfg).recycle_period == 100
     result = run_trial(cfg, 0, tmp_path / "recycle")
     assert isinstance(result["recycled_units"], int) and result["recycled_units"] >= 0
     plain = run_trial(TrainConfig(learner="sonql-sgd", iterations=5, episodes=1), 0, tmp_path / "p")
@@ -284,13 +284,13 @@ def test_swap_learner_takes_one_dof_from_another_checkpoint(tmp_path):
     and the obstacle-avoidance file unchanged; clear errors on a file that does not fit."""
     from swap_learner import main as swap_main  # training/swap_learner.py
 
-    from odin_mj.apps.train import _nql_config
+    from odin_mj.apps.trial import nql_config
     from odin_mj.behavior.agent import WEIGHTS_DIR
     from odin_mj.behavior.behaviors import TargetFollowingBehavior
     from odin_mj.learning.checkpoint import read_checkpoint
 
     # The shipped weights' learner (sonql-gap), not today's default for target following.
-    shipped_learner = _nql_config(TrainConfig(learner="sonql-gap"))
+    shipped_learner = nql_config(TrainConfig(learner="sonql-gap"))
     donor = TargetFollowingBehavior(shipped_learner, seed=5, dofs=(0,))
     donor.save(tmp_path / "donor.ckpt")
     out = tmp_path / "w"
@@ -319,7 +319,7 @@ def test_ship_weights_from_a_mission_run_picks_each_learner_by_its_own_critic(tm
     has the best mean over the last three episodes, that trial's learner in the file."""
     from ship_weights import assemble_mission  # training/ship_weights.py
 
-    from odin_mj.apps.train import nql_config_for
+    from odin_mj.apps.trial import nql_config_for
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
     from odin_mj.learning.checkpoint import read_checkpoint
 
@@ -406,7 +406,7 @@ def test_validation_pick_assembles_each_learner_from_its_best_eligible_trial(tmp
     clear error."""
     from validation_pick import main as pick_main  # training/validation_pick.py
 
-    from odin_mj.apps.train import nql_config_for
+    from odin_mj.apps.trial import nql_config_for
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
     from odin_mj.learning.checkpoint import read_checkpoint
 
@@ -475,7 +475,7 @@ def test_policy_signs_counts_the_states_where_a_learner_pushes_the_wrong_way(tmp
     from policy_signs import main as signs_main  # training/policy_signs.py
     from policy_signs import obstacle_signs, target_signs
 
-    from odin_mj.apps.train import nql_config_for
+    from odin_mj.apps.trial import nql_config_for
     from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 
     cfg = TrainConfig(behavior="mission", dof="all")

@@ -7,7 +7,7 @@ import pytest
 
 from odin_mj.sim.control import ControllerConfig, VehicleState, checked_setpoint
 from odin_mj.sim.physics import OdinPhysics, PhysicsError
-from odin_mj.sim.vehicle import Vehicle
+from odin_mj.sim.vehicle import Vehicle, VehiclePhysics
 
 
 def _public_control_step(vehicle: Vehicle) -> None:
@@ -98,3 +98,26 @@ def test_a_diverging_state_raises_physics_error():
     physics.data.xfrc_applied[physics.model.name2id("odin", "body"), 0] = np.inf
     with pytest.raises(PhysicsError, match="non-finite state"):
         physics.step_physics(10)
+
+
+def test_the_vehicle_physics_owns_its_loop_and_a_plain_physics_holds_its_controls():
+    """The link is explicit: `VehiclePhysics.from_pool` makes its vehicle, whose loop its `step`
+    runs (bit for bit `Vehicle.advance`); a `Vehicle` on a plain `OdinPhysics` attaches
+    nothing to it, so that physics' `step` holds the controls."""
+    config = ControllerConfig(thrust_saturation="group")
+    owned = VehiclePhysics.from_pool(controller="pid", config=config)
+    assert owned.vehicle.physics is owned and owned.vehicle.config is config
+    separate = Vehicle(OdinPhysics.from_pool(), "pid", config)
+    for v in (owned.vehicle, separate):
+        v.setpoint_body = np.array([0.1, 0.0, -0.05])
+    owned.step(2 * owned.vehicle.substeps)
+    separate.advance(2 * separate.substeps)
+    np.testing.assert_array_equal(owned.data.qpos, separate.physics.data.qpos)
+    np.testing.assert_array_equal(owned.data.ctrl, separate.physics.data.ctrl)
+    plain = separate.physics
+    assert not hasattr(plain, "vehicle")
+    ctrl = plain.data.ctrl.copy()
+    plain.step(separate.substeps)  # no controller in the loop: the thrust commands stay
+    np.testing.assert_array_equal(plain.data.ctrl, ctrl)
+    with pytest.raises(RuntimeError, match="no vehicle"):
+        owned.copy().step(owned.vehicle.substeps)  # dm_control's copy makes no vehicle

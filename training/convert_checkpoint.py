@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from odin_mj.learning.checkpoint import MAGIC, read_checkpoint, write_checkpoint
-from odin_mj.learning.learner import NeuralQLearner, NQLConfig, upgrade_payload
+from odin_mj.learning.config import NQLConfig
+from odin_mj.learning.learner import NeuralQLearner, upgrade_payload
 
 
 def _is_learner_state(obj: Any) -> bool:

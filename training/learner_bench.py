@@ -25,14 +25,16 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.learning.learner import NeuralQLearner, NQLConfig, replayed_update
+from odin_mj.learning.config import NQLConfig
+from odin_mj.learning.learner import NeuralQLearner, replayed_update
 from odin_mj.learning.replay import ReplayBuffer
 
 __all__ = ["TorchQLearner", "benchmark"]
 
 
 class TorchQLearner:
-    """``NeuralQLearner`` through torch.nn + torch.optim + autograd (every NQLConfig switch).
+    """``NeuralQLearner`` through torch.nn + torch.optim + autograd (every NQLConfig switch but
+    unit recycling, the saturation penalty and the mirror-symmetric network).
 
     Args:
         n_state, config, seed: as for ``NeuralQLearner`` (the same initial weights).
@@ -51,23 +53,16 @@ class TorchQLearner:
         self._torch = torch
         reference = NeuralQLearner(n_state, config, seed)
         cfg = self.config = reference.config
-        if (
-            cfg.recycle_period
-            or cfg.q_scale != 1.0
-            or cfg.weight_decay
-            or cfg.output_bias_rate != 1
-            or cfg.saturation_penalty
-        ):
+        if cfg.recycle_period or cfg.saturation_penalty or cfg.mirror_symmetric:
             raise ValueError(
-                "the torch comparison learner has no recycle_period, q_scale, weight_decay, "
-                "output_bias_rate or saturation_penalty"
+                "the torch comparison learner has no recycle_period, saturation_penalty or "
+                "mirror_symmetric"
             )
         self.dtype = getattr(torch, dtype)
         layers: list[torch.nn.Module] = []
         fan_in = n_state + 1
         for h in cfg.hidden:
-            unit = torch.nn.Sigmoid() if cfg.hidden_activation == "logistic" else torch.nn.Tanh()
-            layers += [torch.nn.Linear(fan_in, h), unit]
+            layers += [torch.nn.Linear(fan_in, h), torch.nn.Sigmoid()]
             fan_in = h
         layers.append(torch.nn.Linear(fan_in, 1))
         with torch.random.fork_rng(devices=[]):  # leave torch's global generator untouched
@@ -75,7 +70,7 @@ class TorchQLearner:
         with torch.no_grad():
             for p, w in zip(self.net.parameters(), reference.weights(), strict=True):
                 p.copy_(torch.from_numpy(w))
-        has_target = bool(cfg.target_period or cfg.target_tau)
+        has_target = bool(cfg.target_period)
         self.target = copy.deepcopy(self.net).requires_grad_(False) if has_target else None
         params = list(self.net.parameters())
         if cfg.optimizer == "adam":
@@ -89,8 +84,8 @@ class TorchQLearner:
         self.rng = reference.rng  # past the initial weights' draws: the same samples follow
         self.actions = reference.actions
         self._grid = torch.tensor(self.actions, dtype=self.dtype)
-        self._scale = reference._scale
-        self._replay = ReplayBuffer(cfg.replay_size, n_state) if cfg.replay_size > 0 else None
+        self.input_scale = reference.input_scale
+        self.replay = ReplayBuffer(cfg.replay_size, n_state) if cfg.replay_size > 0 else None
         self.n_updates = 0
 
     def _q_all(self, net: Any, states: Any) -> Any:
@@ -105,7 +100,7 @@ class TorchQLearner:
     def greedy(self, state: Any) -> float:
         torch = self._torch
         with torch.no_grad():
-            s = torch.from_numpy(np.asarray(state, dtype=np.float64) * self._scale)
+            s = torch.from_numpy(np.asarray(state, dtype=np.float64) * self.input_scale)
             q = self._q_all(self.net, s.to(self.dtype)[None, :])[0]
             return float(self.actions[int(q.argmax())])
 
@@ -115,11 +110,11 @@ class TorchQLearner:
         return self.greedy(state)
 
     def update(self, state: Any, action: float, reward: float, next_state: Any) -> float:
-        s = np.asarray(state, dtype=np.float64) * self._scale
-        s2 = np.asarray(next_state, dtype=np.float64) * self._scale
+        s = np.asarray(state, dtype=np.float64) * self.input_scale
+        s2 = np.asarray(next_state, dtype=np.float64) * self.input_scale
         return replayed_update(self, s, action, reward, s2)
 
-    def _learn(self, x: np.ndarray, rewards: Any, next_states: np.ndarray) -> np.ndarray:
+    def learn_batch(self, x: np.ndarray, rewards: Any, next_states: np.ndarray) -> np.ndarray:
         torch, cfg = self._torch, self.config
         x_t = torch.from_numpy(x).to(self.dtype)
         s2_t = torch.from_numpy(next_states).to(self.dtype)
@@ -132,13 +127,7 @@ class TorchQLearner:
                 q_next, v_now = q[:b], q[b:].max(1).values
             else:
                 q_next = self._q_all(bootstrap, s2_t)
-            if cfg.double_q:
-                best = self._q_all(self.net, s2_t).argmax(1)
-                max_next = q_next.gather(1, best[:, None])[:, 0]
-            else:
-                max_next = q_next.max(1).values
-            if cfg.bootstrap == "expected":
-                max_next = (1.0 - cfg.epsilon) * max_next + cfg.epsilon * q_next.mean(1)
+            max_next = q_next.max(1).values
             targets = r_t + cfg.gamma * max_next
             q_ref = self.target(x_t)[:, 0] if cfg.action_gap and self.target is not None else None
         q_sa = self.net(x_t)[:, 0]
@@ -146,10 +135,7 @@ class TorchQLearner:
             q_ref = q_sa.detach() if q_ref is None else q_ref
             targets = targets - cfg.action_gap * (v_now - q_ref)
         td = targets - q_sa
-        if cfg.td_clip is None:
-            loss = 0.5 * (td * td).mean()
-        else:  # gradient clip(TD), as the numpy learner's
-            loss = torch.nn.functional.huber_loss(q_sa, targets, delta=cfg.td_clip)
+        loss = 0.5 * (td * td).mean()
         if cfg.lr_decay_updates:
             for group in self.opt.param_groups:
                 group["lr"] = cfg.step_size / (1.0 + self.n_updates / cfg.lr_decay_updates)
@@ -157,13 +143,10 @@ class TorchQLearner:
         loss.backward()
         self.opt.step()
         self.n_updates += 1
-        if self.target is not None:
+        if self.target is not None and self.n_updates % cfg.target_period == 0:
             with torch.no_grad():
                 online, target = list(self.net.parameters()), list(self.target.parameters())
-                if cfg.target_tau:
-                    torch._foreach_lerp_(target, online, cfg.target_tau)
-                elif self.n_updates % cfg.target_period == 0:
-                    torch._foreach_copy_(target, online)
+                torch._foreach_copy_(target, online)
         return td.detach().to(torch.float64).numpy()
 
     def weights(self) -> list[np.ndarray]:

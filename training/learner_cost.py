@@ -18,7 +18,7 @@ from typing import Any
 from learner_bench import TorchQLearner, benchmark
 
 import odin_mj  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)
-from odin_mj.learning.learner import NQLConfig
+from odin_mj.learning.config import NQLConfig
 
 
 def training_cost(iterations: int = 200, repeats: int = 3) -> dict[str, list[float]]:
@@ -61,7 +61,7 @@ def training_cost(iterations: int = 200, repeats: int = 3) -> dict[str, list[flo
 def main() -> None:
     import argparse
 
-    from odin_mj.apps import train
+    from odin_mj.apps import trial
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=2000, help="calls per timed block")
@@ -79,7 +79,7 @@ def main() -> None:
         return
     configs = {
         # The default training learner, exactly as `odin-mj train` builds it.
-        "default": train._nql_config(train.TrainConfig()),
+        "default": trial.nql_config(trial.TrainConfig()),
         "paper 3-4-2-1 SGD": NQLConfig.paper(),
     }
     print(f"µs per call, one thread; best of {args.repeats} x {args.n} calls")

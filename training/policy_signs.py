@@ -33,7 +33,7 @@ from odin_mj.behavior.behaviors import (
     ObstacleAvoidanceBehavior,
     TargetFollowingBehavior,
 )
-from odin_mj.learning.learner import WeightsError
+from odin_mj.learning.checkpoint import WeightsError
 
 #: Obstacle centres swept (m): inside Table I's 3.2 m safe distance, both sides.
 OA_CENTRES = np.concatenate([np.linspace(-3.2, -0.3, 30), np.linspace(0.3, 3.2, 30)])

@@ -16,7 +16,8 @@ import sys
 import numpy as np
 
 import odin_mj  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)
-from odin_mj.apps.train import TrainConfig, _episode_rng, make_training_environment, run_episode
+from odin_mj.apps.train import TrainConfig, make_training_environment, run_episode
+from odin_mj.apps.trial import episode_rng
 from odin_mj.behavior.base import Behavior
 from odin_mj.behavior.behaviors import target_rewards
 from odin_mj.behavior.coordination import BehaviorResponse
@@ -61,7 +62,7 @@ def main(specs: list[str]) -> None:
     for spec in specs or ["2,1", "1,1", "1,0"]:
         kp, kv = map(float, spec.split(","))
         scores = [
-            run_episode(cfg, env, ProportionalPolicy(kp, kv, s), _episode_rng(123, s))
+            run_episode(cfg, env, ProportionalPolicy(kp, kv, s), episode_rng(123, s))
             for s in range(2)
         ]
         print(f"kp {kp:g}, kv {kv:g}: episode rewards {scores}", flush=True)

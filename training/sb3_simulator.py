@@ -1,18 +1,19 @@
 """Off-the-shelf reference in the simulator: Stable-Baselines3 DQN on the Fig. 11 task.
 
-The task and protocol of ``odin-mj train target-following --dof x`` (odin_mj/apps/train.py),
-as the registered Gymnasium environment ``odin_mj/FollowX-v0`` (odin_mj/tasks/gymnasium_env.py,
-over the dm_control task ``odin_mj.tasks.suite.follow_x``): the x-DOF training path, the camera
-detector and alpha-beta filter in the loop, Table II's critic on x, 1 s periods, episodes of
-1000 periods that start at a random time along the path, a lost target put back after 10
-unseen periods, the command stopped while the target is unseen (the behavior's activation,
-``stop_when_unseen``), epsilon = 0.2 throughout and the training-time accumulated reward of
-each episode recorded (``info["fig11_episode_return"]``). Each episode's start is drawn from
-odin-mj train's per-episode generator of the trial's seed, so trials see the starts of the
-Fig. 11 run's first trials. The learner is SB3's DQN as in training/sb3_reference.py (the
-stand-in reference): an MLP 64-64 (ReLU) with one output per action, Adam 0.001, buffer 10000,
-batch 32, target copied every 100 steps, one update a step. No loop here: ``DQN.learn``
-steps the environment; a wrapper only records the returns and seeds the starts.
+The task and protocol of ``odin-mj train target-following --dof x`` (odin_mj/apps/train.py), as
+the registered Gymnasium environment ``odin_mj/FollowX-v0`` (odin_mj/tasks/gymnasium_env.py,
+over the dm_control task ``odin_mj.tasks.follow.FollowX``, the registry's ("odin", "follow_x")):
+the x-DOF training path, the camera detector and alpha-beta filter in the loop, Table II's
+critic on x, 1 s periods, episodes of 1000 periods that start at a random time along the path, a
+lost target put back after 10 unseen periods, the command stopped while the target is unseen
+(the behavior's activation, ``stop_when_unseen``), epsilon = 0.2 throughout and the
+training-time accumulated reward of each episode recorded (``info["fig11_episode_return"]``).
+Each episode's start is drawn from odin-mj train's per-episode generator of the trial's seed, so
+trials see the starts of the Fig. 11 run's first trials. The learner is SB3's DQN as in
+training/sb3_reference.py (the stand-in reference): an MLP 64-64 (ReLU) with one output per
+action, Adam 0.001, buffer 10000, batch 32, target copied every 100 steps, one update a step. No
+loop here: ``DQN.learn`` steps the environment; a wrapper only records the returns and seeds the
+starts.
 
     .venv/bin/pip install -e ".[reference]"
     OMP_NUM_THREADS=1 .venv/bin/python training/sb3_simulator.py --trials 4 --workers 2
@@ -52,7 +53,7 @@ def fig11_env(trial_seed: int, own_velocity: bool):  # noqa: ANN201 (a gymnasium
     """The discrete FollowX environment of one trial, recording Fig. 11's episode returns."""
     import gymnasium as gym
 
-    from odin_mj.apps.train import _episode_rng
+    from odin_mj.apps.trial import episode_rng
 
     class Fig11Episodes(gym.Wrapper):
         """``episode_returns``: each finished Fig. 11 episode's accumulated reward. Before a
@@ -66,7 +67,7 @@ def fig11_env(trial_seed: int, own_velocity: bool):  # noqa: ANN201 (a gymnasium
         def reset(self, **kwargs: Any):  # noqa: ANN201
             base = self.env.unwrapped
             if base.next_reset_is_fresh or kwargs.get("seed") is not None:
-                base.task.seed_episode(_episode_rng(trial_seed, len(self.episode_returns)))
+                base.task.seed_episode(episode_rng(trial_seed, len(self.episode_returns)))
             return self.env.reset(**kwargs)
 
         def step(self, action: Any):  # noqa: ANN201
@@ -91,11 +92,11 @@ def _trial(args: tuple[int, int, bool]) -> tuple[int, int, list[float], float]:
     from sb3_reference import DQN_KWARGS  # the stand-in reference's settings
     from stable_baselines3 import DQN
 
-    from odin_mj.apps.train import TrainConfig, _trial_seed
+    from odin_mj.apps.trial import TrainConfig, seed_of_trial
 
     torch.set_num_threads(1)
     k, episodes, own = args
-    trial_seed = _trial_seed(TrainConfig(), k)  # the Fig. 11 run's trial seeds
+    trial_seed = seed_of_trial(TrainConfig(), k)  # the Fig. 11 run's trial seeds
     env = fig11_env(trial_seed, own)
     start = time.perf_counter()
     model = DQN("MlpPolicy", env, seed=k, device="cpu", verbose=0, **DQN_KWARGS)

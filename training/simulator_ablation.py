@@ -33,13 +33,11 @@ rewards; tests/test_backends.py checks that the cells are exactly the rows.
     $W $OFF --learner-set lr_decay_updates=10000                                 # decay10k
     $W $OFF --learner-set hidden=[[64,64]]                                       # 64x64
     $W $OFF --learner-set updates_per_step=8                                     # x8
-    $W $OFF --learner-set bootstrap='"expected"'                                 # expected
     $W $OFF --velocity-input relative                                            # relvel
     $W $OFF --tracker-set alpha=0.8 --tracker-set beta=0.533                     # filter0.8
     $W $OFF --ground-truth --tracker-set alpha=1.0 --tracker-set beta=1.0        # gt-diff
     $W $OFF --control-set reference_tau_s=0.3                                    # tau0.3
     $G $OFF --learner-set target_period=[100,500]                    # gap, gap+target500
-    $G $OFF --learner-set bootstrap='"expected"'                                 # gap+expected
     $G --own-velocity-input --no-saturated-reset --learner-set target_period=[100,500]
     $G --no-own-velocity-input --saturated-reset                                 # gap+sat
     $G --own-velocity-input --saturated-reset --learner-set target_period=[100,500]
@@ -48,6 +46,10 @@ rewards; tests/test_backends.py checks that the cells are exactly the rows.
 
 (the two target_period=[100,500] lines without a comment: gap+own and gap+own+target500,
 gap+own+sat and gap+own+sat+target500). A sweep's table has this script's columns.
+
+Two rows measured a switch no preset kept, the Expected-SARSA bootstrap ("expected" and
+"gap+expected", ``bootstrap="expected"``); it was removed from the learning core after commit
+d2114ff, whose script and table (renders/learning/sim_ablation.md) have them.
 """
 
 from __future__ import annotations
@@ -135,11 +137,6 @@ ROWS = [
     Row("64x64", "64-64 sigmoid layers (not 32-32)", {"learner_overrides": {"hidden": [64, 64]}}),
     Row("x8", "8 minibatches a step (not 4)", {"learner_overrides": {"updates_per_step": 8}}),
     Row(
-        "expected",
-        "Expected-SARSA bootstrap: the epsilon-greedy policy's value of s', not max",
-        {"learner_overrides": {"bootstrap": "expected"}},
-    ),
-    Row(
         "relvel",
         "target speed relative to the vehicle (--velocity-input relative)",
         {"velocity_input": "relative"},
@@ -218,12 +215,6 @@ ROWS = [
         {"learner_overrides": {"target_period": 500}},
         learner="sonql-gap",
     ),
-    Row(
-        "gap+expected",
-        "sonql-gap with the Expected-SARSA bootstrap",
-        {"learner_overrides": {"bootstrap": "expected"}},
-        learner="sonql-gap",
-    ),
 ]
 
 
@@ -259,7 +250,7 @@ def _finished(row: Row) -> np.ndarray | None:
         if len(trials) < conv["train_config"]["trials"]:  # still running (completion order)
             return None
         return np.array([t["episode_rewards"][:EPISODES] for t in trials[:TRIALS]], dtype=float)
-    from odin_mj.learning.learner import read_checkpoint
+    from odin_mj.learning.checkpoint import read_checkpoint
 
     rows = []
     for k in range(TRIALS):

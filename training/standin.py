@@ -43,7 +43,8 @@ from typing import Any
 import numpy as np
 
 from odin_mj.behavior.behaviors import target_following_reward
-from odin_mj.learning.learner import NeuralQLearner, NQLConfig
+from odin_mj.learning.config import NQLConfig
+from odin_mj.learning.learner import NeuralQLearner
 
 __all__ = [
     "StandinConfig",

@@ -11,6 +11,10 @@ a reward >= 900, and the mean reward. One process, one thread.
 Writes runs/standin_ablation/results.json (raw per-trial rewards, resolved configs, wall
 times) and runs/standin_ablation/results.md (the table), rewritten after every configuration
 so partial results can be read while it runs.
+
+The rows db2000-nearest (nearest-sample replacement), db10000-doubleq (double Q with a Polyak
+target), db10000-tanh (tanh units) and db10000-per-tdclip (TD clipping) measured switches that
+no preset kept; they were removed from the learning core after commit d2114ff, which runs them.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import torch
 from standin import StandinConfig, proportional_policy, run_policy, run_trial
 from tqdm import tqdm
 
-from odin_mj.learning.learner import NQLConfig
+from odin_mj.learning.config import NQLConfig
 
 torch.set_num_threads(1)
 
@@ -66,20 +70,9 @@ CASES = [
     Case("+adam", "... + Adam lr 0.003 instead of SGD", ADAM),
     Case("+db10000", "... + database 10000 (keeps the whole trial)", BIG_DB),
     Case("db10000-absvel", "+db10000 with the absolute velocity input", BIG_DB, ABS),
-    Case(
-        "db2000-nearest",
-        "+adam with nearest-sample replacement",
-        {**ADAM, "replay_replace": "nearest"},
-    ),
     Case("db10000-res11", "+db10000, 11 actions (0.2 = 1/15 m/s)", {**BIG_DB, "n_actions": 11}),
     Case("db10000-res41", "+db10000, 41 actions (0.05 = 1/60 m/s)", {**BIG_DB, "n_actions": 41}),
-    Case(
-        "db10000-doubleq",
-        "+db10000, double Q with Polyak target 0.01",
-        {**BIG_DB, "target_period": 0, "target_tau": 0.01, "double_q": True},
-    ),
     Case("db10000-gap0.5", "+db10000, advantage learning 0.5", {**BIG_DB, "action_gap": 0.5}),
-    Case("db10000-tanh", "+db10000, tanh hidden units", {**BIG_DB, "hidden_activation": "tanh"}),
     Case("db10000-lr0.001", "+db10000, Adam lr 0.001", {**BIG_DB, "learning_rate": 0.001}),
     Case(
         "db10000-gap0.5-x4",
@@ -87,11 +80,6 @@ CASES = [
         {**BIG_DB, "action_gap": 0.5, "updates_per_step": 4},
     ),
     Case("db10000-per", "+db10000, prioritised replay 0.6", {**BIG_DB, "replay_priority": 0.6}),
-    Case(
-        "db10000-per-tdclip",
-        "+db10000, prioritised replay 0.6, TD clipped at 1",
-        {**BIG_DB, "replay_priority": 0.6, "td_clip": 1.0},
-    ),
     Case(
         "db10000-per-x4",
         "+db10000, prioritised replay 0.6, 4 minibatches per step",

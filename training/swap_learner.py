@@ -22,7 +22,7 @@ from pathlib import Path
 
 from odin_mj.behavior.agent import WEIGHTS_DIR
 from odin_mj.behavior.behaviors import DOF_NAMES, TargetFollowingBehavior
-from odin_mj.learning.learner import WeightsError
+from odin_mj.learning.checkpoint import WeightsError
 
 
 def swap(base: Path, sources: dict[str, Path], out: Path) -> None:

@@ -55,8 +55,8 @@ def describe(learner: NeuralQLearner, samples: int) -> dict:
         stats = learner.unit_statistics(samples)
     except ValueError as exc:
         raise SystemExit(f"the checkpoint has no replay database to look at ({exc})") from None
-    rp = learner._replay
-    greedy = learner.actions[learner._q_all(rp.states[rp.newest(samples)]).argmax(axis=1)]
+    rp = learner.replay
+    greedy = learner.actions[learner.q_all(rp.states[rp.newest(samples)]).argmax(axis=1)]
     return {
         "updates": learner.n_updates,
         "recycled": learner.n_recycled,
@@ -64,7 +64,7 @@ def describe(learner: NeuralQLearner, samples: int) -> dict:
         "deviation": [np.round(x, 3).tolist() for x in stats["deviation"]],
         "q_spread": round(stats["q_spread"], 3),
         "greedy_at_an_end": round(float(np.isin(greedy, learner.actions[[0, -1]]).mean()), 2),
-        "output_weights": np.round(np.abs(learner._params[-2]).ravel(), 2).tolist(),
+        "output_weights": np.round(np.abs(learner.params[-2]).ravel(), 2).tolist(),
     }
 
 

@@ -33,7 +33,7 @@ from odin_mj.behavior.behaviors import (
     ObstacleAvoidanceBehavior,
     TargetFollowingBehavior,
 )
-from odin_mj.learning.learner import WeightsError
+from odin_mj.learning.checkpoint import WeightsError
 
 METRICS = ("rmse_free_x", "rmse_free_y", "rmse_free_z", "mean_jerk")
 

@@ -1,11 +1,13 @@
 """Where training trials run: a local process pool (the default) or Ray tasks.
 
-A backend takes a list of trial jobs (``TrialJob``: a ``TrainConfig``, the trial's index and the
-run's folder), runs them with at most ``workers`` at a time, reports finished episodes through a
-callback and yields each trial's result as it finishes. Every job is ``run_trial``, which is
-seeded from (config, trial) alone and resumes from the trial's checkpoint, so the backends give
-the same episode rewards and the same resumability; they differ only in where the processes
-live:
+A backend takes a list of trial jobs (``TrialJob``: the trial spec, ``TrainConfig``, the
+trial's index, the run's folder and the function that runs one trial), runs them with at most
+``workers`` at a time, reports finished episodes through a callback and yields each trial's
+result as it finishes. The training's function (``odin_mj.apps.train.run_trial``) is seeded from
+(spec, trial) alone and resumes from the trial's checkpoint, so the backends give the same
+episode rewards and the same resumability; they differ only in where the processes live. The
+job carries its function (a module-level one, which a spawn worker or a Ray task imports by
+name), so the backends import nothing of the training:
 
 - ``LocalPoolBackend``: a ``spawn`` multiprocessing pool on this machine (``--backend local``).
 - ``RayBackend``: one Ray task per trial (``--backend ray``, the optional extra
@@ -34,7 +36,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from odin_mj.apps.train import TrainConfig
+    from odin_mj.apps.trial import TrainConfig
 
 #: --backend choices.
 BACKENDS = ("local", "ray")
@@ -48,11 +50,15 @@ class BackendUnavailable(ValueError):
 
 @dataclass(frozen=True)
 class TrialJob:
-    """One trial of a training run: ``run_trial(cfg, trial, Path(out))``."""
+    """One trial of a training run: ``work(cfg, trial, Path(out), queue)``, where ``queue``
+    takes the trial's finished episodes (``queue.put(n)``) and the result is a dict."""
 
     cfg: TrainConfig
     trial: int
     out: str
+    work: Callable[..., dict]
+    """Runs the trial (``odin_mj.apps.train.run_trial``): a module-level function, which
+    travels to a spawn worker or a Ray task by name."""
 
 
 #: Called with a number of episodes just finished (or found finished on disk).
@@ -82,11 +88,9 @@ class TrialBackend(abc.ABC):
         self.close()
 
 
-def _worker(args: tuple) -> tuple[int, dict]:
-    from odin_mj.apps.train import run_trial
-
-    cfg, trial, out, queue = args
-    return trial, run_trial(cfg, trial, Path(out), queue)
+def _worker(args: tuple[TrialJob, Any]) -> tuple[int, dict]:
+    job, queue = args
+    return job.trial, job.work(job.cfg, job.trial, Path(job.out), queue)
 
 
 class LocalPoolBackend(TrialBackend):
@@ -106,7 +110,7 @@ class LocalPoolBackend(TrialBackend):
                 while not queue.empty():
                     progress(queue.get())
 
-            args = [(job.cfg, job.trial, job.out, queue) for job in jobs]
+            args = [(job, queue) for job in jobs]
             with ctx.Pool(max(1, workers)) as pool:
                 pending = pool.imap_unordered(_worker, args)
                 for _ in range(len(args)):
@@ -136,9 +140,9 @@ class _Counter:
 
 
 class _RayProgress:
-    """``run_trial``'s progress queue (``put(n)``) inside a Ray task: adds to the counter
-    actor. It waits for the call, so that every episode is counted before the trial's result
-    reaches the driver."""
+    """A trial's episode queue (``put(n)``) inside a Ray task: adds to the counter actor. It
+    waits for the call, so that every episode is counted before the trial's result reaches the
+    driver."""
 
     def __init__(self, counter: Any) -> None:
         self.counter = counter
@@ -149,10 +153,8 @@ class _RayProgress:
         ray.get(self.counter.add.remote(n))
 
 
-def _ray_trial(cfg: TrainConfig, trial: int, out: str, progress: _RayProgress) -> tuple[int, dict]:
-    from odin_mj.apps.train import run_trial
-
-    return trial, run_trial(cfg, trial, Path(out), progress)
+def _ray_trial(job: TrialJob, progress: _RayProgress) -> tuple[int, dict]:
+    return job.trial, job.work(job.cfg, job.trial, Path(job.out), progress)
 
 
 def _import_ray():  # noqa: ANN202
@@ -244,7 +246,7 @@ class RayBackend(TrialBackend):
                 while waiting or running:
                     while waiting and len(running) < max(1, workers):
                         job = waiting.pop(0)
-                        ref = task.remote(job.cfg, job.trial, job.out, _RayProgress(counter))
+                        ref = task.remote(job, _RayProgress(counter))
                         running[ref] = job
                     ready, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
                     drain()

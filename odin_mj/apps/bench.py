@@ -6,14 +6,25 @@ back to back on the same model so that machine noise cancels as far as it can.
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
+from odin_mj.apps import train as training
+from odin_mj.apps.mission import run_mission
+from odin_mj.perception.pipeline import Perception
 from odin_mj.sim import names
+from odin_mj.sim.control import VehicleState
 from odin_mj.sim.physics import OdinPhysics
+from odin_mj.sim.render import CameraRenderer, onboard_camera
+from odin_mj.sim.vehicle import Vehicle
 
 
 def _best_of(fn: Callable[[], None], repeats: int = 5) -> float:
@@ -66,9 +77,6 @@ def bench_physics(n_steps: int = 20000) -> dict:
 
 def bench_controller(n_calls: int = 2000) -> dict:
     """Cost of one controller period's Python work (measure, control, allocate, set thrust)."""
-    from odin_mj.sim.control import VehicleState
-    from odin_mj.sim.vehicle import Vehicle
-
     out = {}
     for name in ("adaptive", "pid"):
         vehicle = Vehicle(OdinPhysics.from_pool(), name)
@@ -87,8 +95,6 @@ def bench_controller(n_calls: int = 2000) -> dict:
 def bench_camera(width: int = 160, height: int = 120, n_frames: int = 200) -> dict:
     """Frames per second of the onboard camera at the training resolution, and the cost of the
     same frame with the vehicle's own geoms drawn (which the onboard camera leaves out)."""
-    from odin_mj.sim.render import CameraRenderer, onboard_camera
-
     physics = OdinPhysics.from_pool()
     out = {"camera_resolution": f"{width}x{height}"}
     cameras = {
@@ -135,8 +141,6 @@ _QUICK = {
 
 def bench_perception(n: int = 100) -> dict:
     """One behavior period's perception: camera render + detection, and the sonar reduction."""
-    from odin_mj.perception.pipeline import Perception
-
     physics = OdinPhysics.from_pool()
     perception = Perception(physics)
     frame = perception.render()
@@ -158,8 +162,6 @@ def bench_perception(n: int = 100) -> dict:
 
 def bench_closed_loop(seconds: int = 30) -> dict:
     """The mission's closed loop per simulated second against bare physics for the same time."""
-    from odin_mj.apps.mission import run_mission
-
     metrics = run_mission(float(seconds), out=None, video=False, progress=False)
     physics = bench_physics(n_steps=2000)
     steps_per_s = 200  # 5 ms timestep
@@ -183,8 +185,6 @@ _QUICK.update(bench_perception={"n": 5}, bench_closed_loop={"seconds": 3})
 def bench_training(iterations: int = 200, make_behavior=None) -> dict:  # noqa: ANN001
     """Training iterations per second (target following x, camera in the loop) and where the
     time goes: physics (mj_step), low-level control, rendering, detection, learning."""
-    from odin_mj.apps import train as training
-
     cfg = training.TrainConfig(iterations=iterations)
     env = training.make_training_environment(cfg, 0)
     env.reset()  # builds the task's perception, whose methods are timed below
@@ -245,9 +245,7 @@ def _fig11_bounds(rate: float, floor_s: float) -> dict:
     that rate leaves a period for everything that is not `mj_step` or the frame (the
     controller, allocation, detection, learning, the environment), negative when the floor
     alone is slower than the goal."""
-    from odin_mj.apps.train import TrainConfig
-
-    fig11 = TrainConfig()
+    fig11 = training.TrainConfig()
     periods = fig11.trials * fig11.episodes * fig11.iterations
     serial = -(-fig11.trials // FIG11_WORKERS) * fig11.episodes * fig11.iterations
     goal_rate = periods / (FIG11_WORKERS * FIG11_GOAL_S)
@@ -270,7 +268,7 @@ def _training_floor_s(env, periods: int = 100) -> tuple[float, float, float]:  #
     data in the caches)."""
     physics = env.physics
     m, d = physics.model.ptr, physics.data.ptr
-    vehicle, camera = physics.vehicle, env.task.perception._camera
+    vehicle, camera = physics.vehicle, env.task.perception.camera
     ticks = round(env.task.config.period_s / vehicle.control_period_s)
     flags = m.opt.disableflags
     m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -303,12 +301,6 @@ def bench_mission_memory(seconds: int = 120) -> dict:
     `ru_maxrss` after a `seconds`-long mission that writes every output (log, figures, MP4).
     The log and the frames are streamed (apps/missionlog.py, sim/render.py's Mp4Writer), so
     the figure does not grow with the mission's length."""
-    import json
-    import os
-    import subprocess
-    import sys
-    import tempfile
-
     child = (
         "import json, resource, sys\n"
         "from odin_mj.apps.mission import run_mission\n"

@@ -40,13 +40,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
+from odin_mj.apps.mission import run_mission
 from odin_mj.apps.outputs import (
     atomic_savefig,
     atomic_write_json,
     atomic_write_text,
     prepare_output_dir,
 )
+from odin_mj.apps.paths_cmd import random_paths
+from odin_mj.behavior.agent import WEIGHTS_DIR, load_agent
+from odin_mj.sim.params import BEHAVIOR_PERIOD_S
+from odin_mj.tasks.faults import Faults
+from odin_mj.tasks.mission import MissionConfig, load_path
+from odin_mj.tasks.paths import SHIPPED_PATHS
 
 __all__ = [
     "REPORTING_PATH_SEED",
@@ -80,7 +88,7 @@ class BenchmarkJob:
     target_lost: tuple[float, float] | None = None
     #: The mission's settings (faults, current, sensors) every run starts from; None: the
     #: paper's pool (``target_lost`` is applied on top).
-    config: Any = None
+    config: MissionConfig | None = None
 
 
 def _init_worker() -> None:
@@ -91,9 +99,6 @@ def _init_worker() -> None:
 
 def run_job(job: BenchmarkJob) -> dict[str, Any]:
     """Run one mission; its metrics flattened to one level (``None`` where undefined)."""
-    from odin_mj.apps.mission import WEIGHTS_DIR, run_mission
-    from odin_mj.tasks.mission import MissionConfig
-
     m = run_mission(
         job.seconds,
         job.coordinator,
@@ -131,9 +136,6 @@ def run_job(job: BenchmarkJob) -> dict[str, Any]:
 def resolve_paths(specs: Sequence[str], path_seed: int, out: Path | None) -> list[tuple[str, str]]:
     """``(label, path)`` pairs from ``--paths`` items; ``random:N`` paths are written to
     ``out/paths`` (``odin-mj paths``' files) so that the workers and a later look can read them."""
-    from odin_mj.tasks.mission import load_path
-    from odin_mj.tasks.paths import SHIPPED_PATHS
-
     resolved: list[tuple[str, str]] = []
     for spec in specs:
         spec = spec.strip()
@@ -147,8 +149,6 @@ def resolve_paths(specs: Sequence[str], path_seed: int, out: Path | None) -> lis
                 raise ValueError(f"--paths {spec!r}: N must be >= 1")
             if out is None:
                 raise ValueError("random paths need an output folder")
-            from odin_mj.apps.paths_cmd import random_paths
-
             files = random_paths(n, path_seed, out / "paths")
             resolved += [(f.stem, str(f)) for f in files]
         elif spec in SHIPPED_PATHS:
@@ -287,6 +287,23 @@ def plot_benchmark(
     plt.close(fig)
 
 
+def _with_faults(
+    target_lost: tuple[float, float] | None, config: MissionConfig | None, faults: Faults
+) -> tuple[tuple[float, float] | None, MissionConfig | None]:
+    """``run_benchmark``'s blackout and settings with ``faults`` in them."""
+    if faults.camera_blackout is not None:
+        if target_lost is not None and tuple(target_lost) != faults.camera_blackout:
+            raise ValueError(
+                f"two camera blackouts: target_lost {target_lost} and the faults' "
+                f"{faults.camera_blackout}"
+            )
+        target_lost = faults.camera_blackout
+    rest = dataclasses.replace(faults, camera_blackout=None)
+    if rest != Faults():
+        config = (config or MissionConfig()).with_faults(rest)
+    return target_lost, config
+
+
 def run_benchmark(
     paths: Sequence[str],
     coordinators: Sequence[str],
@@ -298,23 +315,24 @@ def run_benchmark(
     weights: str | Path | None = None,
     progress: bool = True,
     target_lost: tuple[float, float] | None = None,
-    config: Any = None,
+    config: MissionConfig | None = None,
+    faults: Faults | None = None,
 ) -> dict[str, Any]:
     """Run the benchmark and write its outputs (module docstring); return benchmark.json's
     content. ``target_lost``: a camera blackout (start s, duration s) in every mission (the
-    mission's ``--lose-target`` fault). Every input is checked before the first mission."""
-    from tqdm import tqdm
-
-    from odin_mj.behavior.agent import WEIGHTS_DIR, load_agent
-    from odin_mj.tasks.mission import MissionConfig
-
+    mission's ``--lose-target`` fault); ``config``: every mission's settings (None: the
+    paper's pool); ``faults``: in every mission, their blackout as ``target_lost`` and the rest
+    added to ``config`` (so benchmark.json's settings record them). Every input is checked
+    before the first mission."""
     if seeds < 1 or workers < 1:
         raise ValueError(f"seeds and workers must be >= 1, got {seeds} and {workers}")
-    if not np.isfinite(seconds) or seconds < MissionConfig().period_s:
+    if not np.isfinite(seconds) or seconds < BEHAVIOR_PERIOD_S:
         raise ValueError(
-            f"seconds must be at least one behavior period ({MissionConfig().period_s:g} s), "
+            f"seconds must be at least one behavior period ({BEHAVIOR_PERIOD_S:g} s), "
             f"got {seconds:g}"
         )
+    if faults is not None:
+        target_lost, config = _with_faults(target_lost, config, faults)
     if target_lost is not None and not 0 <= target_lost[0] < seconds:
         raise ValueError(f"the blackout must start inside the run, [0, {seconds:g}) s")
     coordinators = [c.strip() for c in coordinators]

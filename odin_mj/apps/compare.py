@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+from tqdm import tqdm
 
+from odin_mj.apps.mission import load_agent, run_mission
 from odin_mj.apps.outputs import atomic_write_json, atomic_write_text, prepare_output_dir
 from odin_mj.behavior.coordination import COORDINATORS
+from odin_mj.tasks.faults import Faults
+from odin_mj.tasks.mission import load_path
 
 _KEYS = (
     "tracking_rmse_x",
@@ -40,13 +44,17 @@ def _mean_std(values: list) -> dict:
     return {"mean": float(np.mean(known)), "std": float(np.std(known))}
 
 
-def compare(seconds: float, seeds: int, target_path: str, weights, out, config) -> str:  # noqa: ANN001
-    """Run each coordinator for each seed; write compare.json and compare.md; return the table."""
-    from tqdm import tqdm
-
-    from odin_mj.apps.mission import load_agent, run_mission
-    from odin_mj.tasks.mission import load_path
-
+def compare(
+    seconds: float,
+    seeds: int,
+    target_path: str,
+    weights,  # noqa: ANN001 (a weights folder, str or Path)
+    out,  # noqa: ANN001 (the output folder, str or Path)
+    config,  # noqa: ANN001 (a MissionConfig or None)
+    faults: Faults | None = None,
+) -> str:
+    """Run each coordinator for each seed; write compare.json and compare.md; return the table.
+    ``faults`` are added to ``config`` in every run (``run_mission``)."""
     # Before the first mission: the path, the weights and the folder (each raises on bad input).
     load_path(target_path)
     load_agent(weights)
@@ -56,7 +64,16 @@ def compare(seconds: float, seeds: int, target_path: str, weights, out, config) 
     jobs = [(name, seed) for name in COORDINATORS for seed in range(seeds)]
     for name, seed in tqdm(jobs, desc="compare", unit="mission"):
         metrics = run_mission(
-            seconds, name, seed, target_path, weights, None, False, config, progress=False
+            seconds,
+            name,
+            seed,
+            target_path,
+            weights,
+            None,
+            False,
+            config,
+            progress=False,
+            faults=faults,
         )
         runs[name].append(_flat(metrics))
     summary = {name: {k: _mean_std([r[k] for r in rs]) for k in _KEYS} for name, rs in runs.items()}

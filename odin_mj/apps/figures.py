@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from odin_mj.apps.outputs import atomic_savefig, atomic_write_json, prepare_output_dir
+from odin_mj.apps.train import DOFS, TRAINABLE
+from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 
 
 def _plt():
@@ -89,8 +91,6 @@ def policy_map_figure(checkpoint: Path, out: Path, dof: int = 0) -> dict:
     A net with the own-velocity input (a third input, ODIN's velocity u_x) is mapped on two
     slices: ODIN at rest (u_x = 0) and ODIN moving with the target (u_x = v_xt, the steady
     state of good tracking)."""
-    from odin_mj.behavior.behaviors import TargetFollowingBehavior
-
     behavior, meta = TargetFollowingBehavior.load(checkpoint)
     _require_per_dof(behavior, checkpoint)
     learner = behavior.learners[dof]
@@ -139,8 +139,6 @@ def obstacle_map_figure(checkpoint: Path, out: Path) -> dict:
     """Greedy a per DOF over the obstacle centre x_o in [-4, 4] m for a learnt obstacle-
     avoidance behavior (Table I's state/action map; the paper shows none for this behavior).
     A good map moves away from the obstacle inside 3.2 m: a > 0 for x_o < 0, a < 0 for x_o > 0."""
-    from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior
-
     behavior, meta = ObstacleAvoidanceBehavior.load(checkpoint)
     _require_per_dof(behavior, checkpoint)
     centres = np.linspace(-4, 4, 81)
@@ -222,8 +220,6 @@ def read_convergence(run: str | Path) -> dict:
     """A training run's convergence.json, checked: ValueError names what is wrong (not JSON,
     another schema, rewards that are not finite numbers, trials of unequal length) and an
     unfinished run (fewer trials than its config asks for) is refused too."""
-    from odin_mj.apps.train import DOFS, TRAINABLE
-
     run = Path(run)
     if not run.is_dir():
         raise FileNotFoundError(f"training run folder not found: {run}")
@@ -284,8 +280,6 @@ def read_trace(path: Path) -> dict:
 
 def _load_checkpoint(behavior: str, path: Path) -> bool:
     """Check a run's checkpoint; whether it holds per-DOF learners (which the maps draw)."""
-    from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
-
     cls = TargetFollowingBehavior if behavior == "target-following" else ObstacleAvoidanceBehavior
     loaded, _ = cls.load(path)  # WeightsError (a ValueError) names a bad file
     return loaded.network is None
@@ -294,11 +288,7 @@ def _load_checkpoint(behavior: str, path: Path) -> bool:
 def mission_curves_figure(conv: dict, out: Path) -> dict:
     """``odin-mj train mission``: each behavior's critic per DOF, summed over each episode,
     mean and range over the trials (``episode_rewards_by_behavior``); PNG + JSON."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _plt()
     trials = conv["trials"]
     names = list(trials[0]["episode_rewards_by_behavior"][0])
     curves: dict = {}

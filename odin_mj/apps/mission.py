@@ -11,6 +11,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -22,9 +23,11 @@ from odin_mj.perception.camera import DESIRED_TARGET_POSITION_BODY
 from odin_mj.perception.sonar import SAFE_DISTANCE_M
 from odin_mj.sim import names
 from odin_mj.sim.params import HULL_RADIUS
+from odin_mj.sim.pool import POOL_INTERIOR_BOUNDS
+from odin_mj.sim.render import CameraRenderer, Mp4Writer, inset, put_text
 from odin_mj.tasks.episode import Period, make_environment, run_periods
+from odin_mj.tasks.faults import Faults
 from odin_mj.tasks.mission import MissionConfig, load_path, target_rewards
-from odin_mj.tasks.paths import POOL_INTERIOR_BOUNDS
 
 __all__ = ["OBSTACLE_WEIGHTS", "TARGET_WEIGHTS", "WEIGHTS_DIR", "load_agent", "run_mission"]
 
@@ -45,12 +48,14 @@ def run_mission(
     learn: bool = False,
     video_size: tuple[int, int] = (640, 360),
     progress: bool = True,
+    faults: Faults | None = None,
 ) -> dict:
-    """Run the mission and (if `out`) write its outputs; return the metrics."""
+    """Run the mission and (if `out`) write its outputs; return the metrics. `faults` are
+    added to `config` (``MissionConfig.with_faults``; the metrics' config records them)."""
     if not np.isfinite(seconds) or seconds <= 0:
         raise ValueError(f"seconds must be positive, got {seconds}")
     agent = load_agent(weights, coordinator)
-    config = config or MissionConfig()
+    config = (config or MissionConfig()).with_faults(faults)
     # The behaviors see the target speed as they learnt it.
     config = replace(
         config,
@@ -77,8 +82,6 @@ def run_mission(
         out = prepare_output_dir(out)
         (out / "metrics.json").unlink(missing_ok=True)
     if video:
-        from odin_mj.sim.render import CameraRenderer, Mp4Writer
-
         chase = CameraRenderer(physics, names.CHASE_CAMERA, *video_size)
         mp4 = Mp4Writer(out / "mission.mp4", fps=8.0)  # removes its partial file on failure
     wall0 = time.perf_counter()
@@ -204,10 +207,6 @@ def mission_metrics(
 
 
 def _video_frame(chase: np.ndarray, percept, decision, physics) -> np.ndarray:  # noqa: ANN001
-    import cv2
-
-    from odin_mj.sim.render import inset, put_text
-
     onboard = percept.frame
     if onboard is None:
         onboard = np.zeros((120, 160, 3), np.uint8)
@@ -265,9 +264,10 @@ def plot_mission(log: dict, out: Path) -> None:
     ax = fig.add_subplot(projection="3d")
     ax.plot(*tgt.T, "C3", label="target")
     ax.plot(*veh.T, "C0", label="ODIN")
-    ax.set_xlim(-8, 8)
-    ax.set_ylim(-10, 10)
-    ax.set_zlim(-8, 0)
+    x_lims, y_lims, z_lims = POOL_INTERIOR_BOUNDS
+    ax.set_xlim(*x_lims)
+    ax.set_ylim(*y_lims)
+    ax.set_zlim(*z_lims)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -277,8 +277,8 @@ def plot_mission(log: dict, out: Path) -> None:
     plt.close(fig)
 
     for name, (i, j), lims, title in (
-        ("fig14_top.png", (0, 1), ((-8, 8), (-10, 10)), "Fig. 14: top view"),
-        ("fig15_lateral.png", (1, 2), ((-10, 10), (-8, 0)), "Fig. 15: lateral view"),
+        ("fig14_top.png", (0, 1), (x_lims, y_lims), "Fig. 14: top view"),
+        ("fig15_lateral.png", (1, 2), (y_lims, z_lims), "Fig. 15: lateral view"),
     ):
         fig, ax = plt.subplots(figsize=(6, 6))
         ax.plot(tgt[:, i], tgt[:, j], "C3", label="target")

@@ -1,4 +1,4 @@
-"""`odin-mj paths --random N --seed S --out DIR`: random target paths as CSVs and an overview.
+"""`odin-mj paths --random N --path-seed S --out DIR`: random target paths as CSVs and an overview.
 
 Writes DIR/random-s<S>-<i>.csv (``t,x,y,z``, the shipped format: ``--target-path`` takes them),
 DIR/paths.json (the envelope, the pool as read from the model, each path's swing parameters)

@@ -14,6 +14,7 @@ from tqdm import tqdm
 from odin_mj.apps.outputs import atomic_savefig, atomic_write_json, prepare_output_dir
 from odin_mj.sim import names
 from odin_mj.sim.physics import OdinPhysics
+from odin_mj.sim.render import CameraRenderer, Mp4Writer, inset, onboard_camera, put_text
 from odin_mj.sim.vehicle import Vehicle
 
 #: (start time s, body set-point u, v, w m/s): surge, sway, heave, a diagonal, then stop.
@@ -25,12 +26,13 @@ SCRIPT = (
     (26.0, (0.15, -0.15, 0.1)),
     (34.0, (0.0, 0.0, 0.0)),
 )
+#: The script's length (s): its last set-point is held 6 s, then it starts again.
+SCRIPT_SECONDS = SCRIPT[-1][0] + 6.0
 
 
 def setpoint_at(t: float) -> np.ndarray:
     """The scripted set-point (body frame, m/s) at time t (s); the script repeats."""
-    period = SCRIPT[-1][0] + 6.0
-    t = t % period
+    t = t % SCRIPT_SECONDS
     current = SCRIPT[0][1]
     for start, sp in SCRIPT:
         if t >= start:
@@ -60,8 +62,6 @@ def run_rollout(
     out = prepare_output_dir(out_dir)  # before the run: an unwritable folder ends it now
     frame_every = max(1, int(round(1.0 / (fps * vehicle.control_period_s))))
     if video:
-        from odin_mj.sim.render import CameraRenderer, Mp4Writer, inset, onboard_camera, put_text
-
         chase = CameraRenderer(physics, names.CHASE_CAMERA, *size)
         onboard = onboard_camera(physics, 160, 120)
         # Frames go to the encoder as they are rendered; the partial file goes on failure.

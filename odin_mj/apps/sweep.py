@@ -32,15 +32,17 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from odin_mj.apps.backends import TrialBackend, make_backend
 from odin_mj.apps.outputs import atomic_write_json, atomic_write_text
-from odin_mj.apps.train import TrainConfig, resumable, train
-
-if TYPE_CHECKING:
-    from odin_mj.apps.backends import TrialBackend
+from odin_mj.apps.train import train
+from odin_mj.apps.trial import TrainConfig, resume_conflict
+from odin_mj.learning.config import NQLConfig
+from odin_mj.perception.tracker import TrackerConfig
+from odin_mj.sim.control import ControllerConfig
 
 #: Fig. 11's threshold of a learnt episode (accumulated reward over 1000 periods).
 THRESHOLD = 900.0
@@ -54,6 +56,8 @@ GROUPS = {
     "tracker": ("tracker_overrides", "tracker."),
     "control": ("control_overrides", "control."),
 }
+#: Option -> the configuration class whose fields it sets.
+CONFIG_CLASSES = {"learner": NQLConfig, "tracker": TrackerConfig, "control": ControllerConfig}
 
 
 @dataclass(frozen=True)
@@ -86,22 +90,8 @@ class SweepPlan:
     cells: tuple[Cell, ...]
 
 
-def _config_class(group: str) -> type:
-    if group == "learner":
-        from odin_mj.learning.learner import NQLConfig
-
-        return NQLConfig
-    if group == "tracker":
-        from odin_mj.perception.camera import TrackerConfig
-
-        return TrackerConfig
-    from odin_mj.sim.control import ControllerConfig
-
-    return ControllerConfig
-
-
 def _field_kinds(group: str) -> dict[str, str]:
-    return {f.name: str(f.type).replace(" ", "") for f in dataclasses.fields(_config_class(group))}
+    return {f.name: str(f.type).replace(" ", "") for f in dataclasses.fields(CONFIG_CLASSES[group])}
 
 
 def _check_number_setting(group: str, name: str, value: Any, kind: str) -> None:
@@ -156,7 +146,7 @@ def plan_sweep(
             seen.add(name)
             if name not in kinds:
                 raise ValueError(
-                    f"{option}: unknown field; {_config_class(group).__name__} fields: "
+                    f"{option}: unknown field; {CONFIG_CLASSES[group].__name__} fields: "
                     f"{sorted(kinds)}"
                 )
             is_list_field = kinds[name].startswith("tuple[")
@@ -225,7 +215,7 @@ def _read_conv(path: Path) -> dict | None:
 def _finished_run(cell: Cell, folder: Path) -> dict | None:
     """The cell's convergence.json if it holds all its trials and episodes, else None."""
     conv = _read_conv(folder / "convergence.json")
-    if conv is None or not resumable(conv.get("train_config", {}), cell.cfg):
+    if conv is None or resume_conflict(folder, cell.cfg) is not None:
         return None
     trials = conv.get("trials", [])
     if len(trials) < cell.cfg.trials or "wall_time_s" not in conv:
@@ -338,18 +328,17 @@ def run_sweep(
     """Run (or resume) every cell of `plan` under `out`; write and return sweep.json's
     content. `backend` and `address` as for ``train``: one backend (one Ray start) serves
     all the cells."""
-    from odin_mj.apps.backends import make_backend
-
     owned = make_backend(backend, address) if isinstance(backend, str) else None
     runner = owned if owned is not None else backend
     out = Path(out)
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     # A folder holding another configuration's run would stop the sweep half-way: check now.
     for cell in plan.cells:
-        conv = _read_conv(out / cell.name / "convergence.json")
-        if conv is not None and not resumable(conv.get("train_config", {}), cell.cfg):
+        conflict = resume_conflict(out / cell.name, cell.cfg)
+        if conflict:
             raise ValueError(
-                f"{out / cell.name} holds a run with another configuration; choose a new --out"
+                f"{out / cell.name} holds a run with another configuration ({conflict}); "
+                "choose a new --out"
             )
     out.mkdir(parents=True, exist_ok=True)
     runs: dict[str, dict] = {}

@@ -25,7 +25,7 @@ from odin_mj.behavior.coordination import (
     make_coordinator,
     split_spec,
 )
-from odin_mj.learning.learner import WeightsError
+from odin_mj.learning.checkpoint import WeightsError
 
 #: The shipped learnt weights (odin_mj/weights/), loaded by default.
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"

@@ -28,14 +28,10 @@ import numpy as np
 
 from odin_mj.behavior.base import Behavior, register_behavior
 from odin_mj.behavior.coordination import BehaviorResponse, normalise
+from odin_mj.learning.checkpoint import WeightsError, read_checkpoint, write_checkpoint
+from odin_mj.learning.config import NQLConfig
 from odin_mj.learning.factored import FactoredQLearner, network_config
-from odin_mj.learning.learner import (
-    NeuralQLearner,
-    NQLConfig,
-    WeightsError,
-    read_checkpoint,
-    write_checkpoint,
-)
+from odin_mj.learning.learner import NeuralQLearner
 from odin_mj.perception.sonar import DANGER_DISTANCE_M, OBSTACLE_RANGE_M, SAFE_DISTANCE_M
 
 __all__ = [

@@ -41,7 +41,7 @@ from odin_mj.behavior.base import Behavior, register_behavior
 from odin_mj.behavior.behaviors import target_following_rewards
 from odin_mj.behavior.coordination import BehaviorResponse, normalise
 from odin_mj.perception.camera import DESIRED_TARGET_POSITION_BODY
-from odin_mj.sim.params import MAX_SPEED
+from odin_mj.sim.params import BEHAVIOR_PERIOD_S, MAX_SPEED
 
 __all__ = ["ReacquireConfig", "TargetReacquireBehavior", "spiral_offset"]
 
@@ -50,7 +50,7 @@ __all__ = ["ReacquireConfig", "TargetReacquireBehavior", "spiral_offset"]
 class ReacquireConfig:
     """The re-acquisition's settings (designed, not from the paper unless said)."""
 
-    period_s: float = 1.0  #: behavior period, s (section V: sample time 1 s)
+    period_s: float = BEHAVIOR_PERIOD_S  #: behavior period, s (section V: sample time 1 s)
     #: Periods without a detection before the behavior takes over (1: the first unseen one).
     min_unseen_periods: int = 1
     #: How long the last velocity estimate is extrapolated, s; after it the target is assumed

@@ -60,7 +60,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WeightsError", "copy_into", "read_checkpoint", "write_checkpoint"]
+__all__ = ["WeightsError", "copy_into", "network_arrays", "read_checkpoint", "write_checkpoint"]
 
 MAGIC = b"ODIN-NQL-CHECKPOINT v2\n"
 FORMAT_VERSION = 2
@@ -82,6 +82,22 @@ def copy_into(dest: np.ndarray, src: Any) -> None:
     if arr.shape != dest.shape:
         raise ValueError(f"shape {tuple(arr.shape)} != expected {dest.shape}")
     dest[...] = arr
+
+
+def network_arrays(saved: Any) -> list[Any]:
+    """A learner state's saved weights as the list W1, b1, W2, b2, ... (its layout 2), also
+    from layout 1's torch.nn.Sequential state_dict (version-1 files), whose Linear layers sit
+    at every other module index ("0.weight", "0.bias", "2.weight", ...)."""
+    if not isinstance(saved, dict):
+        return list(saved)
+    try:
+        layers = sorted({int(k.split(".", 1)[0]) for k in saved})
+    except ValueError:
+        raise ValueError(f"unexpected network keys {sorted(saved)}") from None
+    names = [f"{i}.{p}" for i in layers for p in ("weight", "bias")]
+    if set(names) != set(saved):
+        raise ValueError(f"unexpected network keys {sorted(saved)}")
+    return [saved[n] for n in names]
 
 
 # -- writing ---------------------------------------------------------------------------------

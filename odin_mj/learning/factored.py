@@ -28,7 +28,10 @@ Everything else is the ``NeuralQLearner``'s, from the same ``NQLConfig`` (``netw
 "behavior"``): the optimiser, the replayed database (one sample holds the three applied actions
 and the summed reward), the target network, advantage learning, epsilon-greedy exploration
 (each DOF explores on its own with probability epsilon, as the per-DOF learners do, so that
-both see the same amount of exploration) and the checkpoint format.
+both see the same amount of exploration) and the checkpoint format. It is built from the
+learner's public parts only (``net``, ``params``, ``target_params``, ``replay``, ``q_all``,
+``next_values``, ``descend``, ``network_rows`` and ``replayed_update``), as a learner of one's
+own would be.
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from odin_mj.learning.learner import NeuralQLearner, NQLConfig, replayed_update
+from odin_mj.learning.config import NQLConfig
+from odin_mj.learning.learner import NeuralQLearner, replayed_update
 from odin_mj.learning.replay import ReplayBuffer
 
 __all__ = ["N_DOFS", "FactoredQLearner", "network_config"]
@@ -75,8 +79,8 @@ class FactoredQLearner(NeuralQLearner):
         self.n_state_dof = n_state // N_DOFS - 1
         self.n_full = N_DOFS * self.n_state_dof
         self._selector = np.eye(N_DOFS)
-        if self.config.replay_size > 0:
-            self._replay = ReplayBuffer(self.config.replay_size, self.n_full, N_DOFS)
+        if self.config.replay_size > 0:  # one sample: every DOF's state, the three actions
+            self.replay = ReplayBuffer(self.config.replay_size, self.n_full, N_DOFS)
 
     @classmethod
     def for_behavior(cls, config: NQLConfig, seed: int) -> FactoredQLearner:
@@ -91,7 +95,7 @@ class FactoredQLearner(NeuralQLearner):
                 f"states must hold {N_DOFS} x {self.n_state_dof} values (per DOF), "
                 f"got {np.shape(states)}"
             )
-        return s * self._scale[: self.n_full]
+        return s * self.input_scale[: self.n_full]
 
     def _rows(self, full: np.ndarray) -> np.ndarray:
         """Scaled states (B, n_full) -> the network's rows (B * 3, n_full + 3): each state once
@@ -104,7 +108,7 @@ class FactoredQLearner(NeuralQLearner):
     def dof_q_values(self, states: Any) -> np.ndarray:
         """Q(s, d, a) for every DOF d and action a of the set, (3, n_actions); ``states`` is
         every DOF's state, (3, k) or flat."""
-        return self._q_all(self._rows(self._scaled_full(states)[None, :]))
+        return self.q_all(self._rows(self._scaled_full(states)[None, :]))
 
     def greedy_all(self, states: Any) -> np.ndarray:
         """The greedy joint action (3,): the per-DOF argmax, exact for the additive Q."""
@@ -132,29 +136,28 @@ class FactoredQLearner(NeuralQLearner):
             self, self._scaled_full(states), a, float(reward), self._scaled_full(next_states)
         )
 
-    def _network_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    def network_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """One row per sample and DOF: the full state, that DOF's selector and its action."""
         return np.column_stack([self._rows(states), actions.reshape(-1)])
 
-    def _learn(
+    def learn_batch(
         self, x: np.ndarray, rewards: np.ndarray | float, next_states: np.ndarray
     ) -> np.ndarray:
         """One gradient step on a batch x = (scaled full state, 3 actions) of summed Q."""
         cfg = self.config
         n, full, applied = len(x), x[:, : self.n_full], x[:, self.n_full :]
-        v_next = self._next_values(self._rows(next_states))  # per DOF: sum for the joint max
+        v_next = self.next_values(self._rows(next_states))  # per DOF: sum for the joint max
         targets = rewards + cfg.gamma * v_next.reshape(n, N_DOFS).sum(axis=1)
 
         rows = self._rows(full)
         inputs = np.column_stack([rows, applied.reshape(-1)])
-        acts = self._net.forward(self._params, inputs)
-        q_sa = acts[-1][:, 0].reshape(n, N_DOFS).sum(axis=1) * cfg.q_scale
+        acts = self.net.forward(self.params, inputs)
+        q_sa = acts[-1][:, 0].reshape(n, N_DOFS).sum(axis=1)
         if cfg.action_gap:
-            if self._target is None:
-                v_now, q_ref = self._q_all(rows).max(axis=1), q_sa
+            if self.target_params is None:
+                v_now, q_ref = self.q_all(rows).max(axis=1), q_sa
             else:
-                v_now = self._q_all(rows, target=True).max(axis=1)
-                q_ref = self._net.output(self._target, inputs).reshape(n, N_DOFS).sum(axis=1)
-                q_ref *= cfg.q_scale
+                v_now = self.q_all(rows, target=True).max(axis=1)
+                q_ref = self.net.output(self.target_params, inputs).reshape(n, N_DOFS).sum(axis=1)
             targets = targets - cfg.action_gap * (v_now.reshape(n, N_DOFS).sum(axis=1) - q_ref)
-        return self._descend(acts, targets - q_sa, rows_per_sample=N_DOFS)
+        return self.descend(acts, targets - q_sa, rows_per_sample=N_DOFS)

@@ -41,6 +41,9 @@ version-1 checkpoint files (``checkpoint``), imported only then.
 The batched action-set pass (every action of the finite set for a batch of states: greedy
 actions, bootstrap targets, the action gap) runs in float32 on the network rewritten with tanh
 units (``tanh_form``); the weights, the Q of the sampled actions and the gradients are float64.
+
+The hidden units are logistic (Tables I-II's sigmoids); tanh units were an option until commit
+d2114ff, which no preset used.
 """
 
 from __future__ import annotations
@@ -67,10 +70,6 @@ def sigmoid_(z: np.ndarray) -> np.ndarray:
     return z
 
 
-def tanh_(z: np.ndarray) -> np.ndarray:
-    return np.tanh(z, out=z)
-
-
 def layer_views(flat: np.ndarray, shapes: list[tuple[int, ...]]) -> list[np.ndarray]:
     """Views of consecutive slices of ``flat`` with the given shapes (W1, b1, W2, b2, ...)."""
     views, offset = [], 0
@@ -84,20 +83,15 @@ def layer_views(flat: np.ndarray, shapes: list[tuple[int, ...]]) -> list[np.ndar
 Form = list[tuple[np.ndarray, np.ndarray]]
 
 
-def tanh_form(params: list[np.ndarray], logistic: bool = True) -> Form:
+def tanh_form(params: list[np.ndarray]) -> Form:
     """The same network written with tanh units: per layer (A, c) with u = x A^T + c.
 
     sigmoid(z) = (1 + tanh(z / 2)) / 2, so with t_i = tanh(u_i) the sigmoid layer i has
     u_1 = (W_1 x + b_1) / 2 and u_i = (W_i / 4) t_{i-1} + (b_i + W_i 1 / 2) / 2, and the linear
     output is Q = (W / 2) t + b + W 1 / 2. Big batches then cost one matmul, one add and one
-    tanh per layer; the small weight transforms are done once per update. Tanh units
-    (``logistic=False``) need no transform.
+    tanh per layer; the small weight transforms are done once per update.
     """
     n_layers = len(params) // 2
-    if not logistic:
-        return [(params[0], params[1])] + [
-            (params[2 * i].T.copy(), params[2 * i + 1].copy()) for i in range(1, n_layers)
-        ]
     form = [(params[0] * 0.5, params[1] * 0.5)]
     for i in range(1, n_layers):
         w, b = params[2 * i], params[2 * i + 1]
@@ -113,26 +107,20 @@ def float32_form(form: Form) -> Form:
 
 
 class MLP:
-    """Architecture of Q(s, a): ``n_inputs`` inputs (the state, then the action), sigmoid hidden
-    layers of sizes ``hidden``, one linear output. Holds no weights: every method takes the
-    parameter list (W1, b1, W2, b2, ...; ``views`` of a flat vector), so the online and the
+    """Architecture of Q(s, a): ``n_inputs`` inputs (the state, then the action), logistic
+    hidden layers of sizes ``hidden``, one linear output. Holds no weights: every method takes
+    the parameter list (W1, b1, W2, b2, ...; ``views`` of a flat vector), so the online and the
     target network share one architecture.
 
     Args:
         n_inputs: inputs per sample (state inputs + 1 action).
         hidden: hidden layer sizes.
-        hidden_activation: "logistic" or "tanh" (the hidden units' sigmoidal function).
     """
 
-    def __init__(self, n_inputs: int, hidden: tuple[int, ...], hidden_activation: str) -> None:
-        if hidden_activation not in ("logistic", "tanh"):
-            raise ValueError(
-                f"hidden_activation must be 'logistic' or 'tanh', got {hidden_activation!r}"
-            )
+    def __init__(self, n_inputs: int, hidden: tuple[int, ...]) -> None:
         self.n_inputs = int(n_inputs)
         self.hidden = tuple(int(h) for h in hidden)
-        self.logistic = hidden_activation == "logistic"
-        self.unit: Callable[[np.ndarray], np.ndarray] = sigmoid_ if self.logistic else tanh_
+        self.unit: Callable[[np.ndarray], np.ndarray] = sigmoid_
         shapes: list[tuple[int, ...]] = []
         fan_in = self.n_inputs
         for h in (*self.hidden, 1):
@@ -173,7 +161,7 @@ class MLP:
     def action_set_form(self, params: list[np.ndarray]) -> Form:
         """The float32 tanh form of ``params`` that ``q_action_set`` evaluates (cache it until
         the weights change)."""
-        return float32_form(tanh_form(params, self.logistic))
+        return float32_form(tanh_form(params))
 
     @staticmethod
     def q_action_set(form: Form, states: np.ndarray, action_col: np.ndarray) -> np.ndarray:
@@ -220,7 +208,7 @@ class MLP:
             np.matmul(delta.T, acts[i], out=grads[2 * i])
             if i > 0:
                 h = acts[i]
-                slope = h - h * h if self.logistic else 1.0 - h * h
+                slope = h - h * h
                 delta = (delta @ params[2 * i]) * slope
                 if saturation is not None:
                     c, m = saturation
@@ -230,14 +218,12 @@ class MLP:
                     delta += (2.0 * c / len(h)) * np.copysign(excess, z)
 
     def preactivation(self, h: np.ndarray) -> np.ndarray:
-        """A hidden layer's pre-activations from its outputs (the unit's inverse; outputs
-        within 1e-15 of the range's ends read as there, |z| <= ~35)."""
+        """A hidden layer's pre-activations from its outputs (the logistic's inverse; outputs
+        within 1e-15 of 0 or 1 read as there, |z| <= ~35)."""
         eps = 1e-15
         # np.minimum(np.maximum(...)) is np.clip, value for value, without its wrapper.
-        if self.logistic:
-            h = np.minimum(np.maximum(h, eps), 1.0 - eps)
-            return np.log(h) - np.log1p(-h)
-        return np.arctanh(np.minimum(np.maximum(h, -1.0 + eps), 1.0 - eps))
+        h = np.minimum(np.maximum(h, eps), 1.0 - eps)
+        return np.log(h) - np.log1p(-h)
 
     def saturation_penalty(self, acts: list[np.ndarray], margin: float) -> np.ndarray:
         """Per row of ``forward``'s activations: the sum over hidden units of

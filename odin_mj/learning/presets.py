@@ -20,7 +20,8 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   every 100 updates and advantage learning 0.5: the best recipe for Table II's 4-2 network
   measured on the tuning seed (docs/results.md, "Table II's network"). Adam, input scaling,
   tanh units, prioritised or nearest-sample replay, TD clipping and a gap of 0.9 or 0.95 each
-  did worse on the 4-2 network there.
+  did worse on the 4-2 network there (the switches no preset kept were removed from the core
+  after commit d2114ff: ``config.REMOVED_FIELDS``).
 - ``sonql-recycle``: ``sonql-sgd`` with its dormant hidden units recycled every 100 updates
   (``NQLConfig.recycle_period``: the trials of the 4-2 network that never learnt had both
   second-layer units saturated) and the step size halved after 20000 updates (5 episodes).
@@ -50,7 +51,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from odin_mj.learning.learner import NQLConfig
+from odin_mj.learning.config import NQLConfig, json_fields
 
 __all__ = [
     "DEFAULT_LEARNERS",
@@ -117,11 +118,14 @@ def register_learner(name: str, factory: Callable[..., NQLConfig]) -> None:
 
 
 def learner_config(name: str, table: str, **overrides: Any) -> NQLConfig:
-    """The preset ``name`` for Table preset ``table`` with ``overrides`` (NQLConfig fields)."""
+    """The preset ``name`` for Table preset ``table`` ("target_following": Table II,
+    "obstacle_avoidance": Table I) with ``overrides``: NQLConfig fields, as Python or JSON
+    values (lists for tuples, ``config.json_fields``). ``ValueError`` naming an unknown preset,
+    Table preset or field, a removed field or an invalid value (``NQLConfig``'s checks)."""
     try:
         factory = LEARNER_PRESETS[name]
     except KeyError:
         raise ValueError(
             f"unknown learner {name!r}; choose from {sorted(LEARNER_PRESETS)}"
         ) from None
-    return factory(table, **overrides)
+    return factory(table, **json_fields(overrides))

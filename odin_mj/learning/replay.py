@@ -1,11 +1,10 @@
 """The replay database of semi-online neural Q-learning (SONQL): the most recent learning samples.
 
 A fixed-size store of transitions (scaled state, applied action, reward, scaled next state)
-with a priority per sample. A new sample replaces the oldest ("fifo") or, once the database is
-full, the stored sample nearest to it in (scaled state, action) space ("nearest", which keeps
-the database covering every region visited). Minibatches are drawn uniformly or in proportion
-to the priorities (prioritised replay, Schaul et al. 2016, without importance weights), with
-the learner's own generator so that a seeded run is reproducible and resumable.
+with a priority per sample; once the database is full a new sample replaces the oldest.
+Minibatches are drawn uniformly or in proportion to the priorities (prioritised replay, Schaul
+et al. 2016, without importance weights), with the learner's own generator so that a seeded run
+is reproducible and resumable.
 """
 
 from __future__ import annotations
@@ -38,32 +37,21 @@ class ReplayBuffer:
         self.count = 0
         """Samples stored (at most ``size``)."""
         self.head = 0
-        """Slot the next sample goes to while filling, or under "fifo" replacement."""
+        """Slot the next sample goes to (the oldest once full)."""
 
-    def push(self, s: np.ndarray, a, r: float, s2: np.ndarray, nearest: bool) -> int:  # noqa: ANN001
-        """Store one sample; ``nearest``: a full database replaces its nearest sample instead
-        of its oldest. Returns the slot written."""
+    def push(self, s: np.ndarray, a, r: float, s2: np.ndarray) -> int:  # noqa: ANN001
+        """Store one sample in place of the oldest once full; returns the slot written."""
         size = len(self.rewards)
-        if self.count < size or not nearest:
-            i = self.head
-            self.head = (i + 1) % size
-            self.count = min(self.count + 1, size)
-        else:
-            d = self.states - s
-            d *= d
-            dist = d.sum(axis=1)
-            da = self.actions - a
-            da *= da
-            dist += da if da.ndim == 1 else da.sum(axis=1)
-            i = int(np.argmin(dist))
+        i = self.head
+        self.head = (i + 1) % size
+        self.count = min(self.count + 1, size)
         self.states[i], self.actions[i], self.rewards[i], self.next_states[i] = s, a, r, s2
         # A new sample gets the highest stored priority (at least 1): it is replayed soon.
         self.priorities[i] = max(float(self.priorities[: self.count].max()), 1.0)
         return i
 
     def newest(self, n: int) -> np.ndarray:
-        """Indices of the ``min(n, count)`` most recently written slots, newest first (under
-        "nearest" replacement of a full database: the slots the ring would have written)."""
+        """Indices of the ``min(n, count)`` most recently written slots, newest first."""
         k = np.arange(min(int(n), self.count))
         return (self.head - 1 - k) % len(self.rewards)
 

@@ -17,16 +17,19 @@ import mujoco
 import numpy as np
 
 from odin_mj.perception.camera import (
-    AlphaBetaFilter,
     Detection,
     TargetDetector,
     TargetState,
-    TrackerConfig,
     target_state,
+    water_attenuation,
 )
 from odin_mj.perception.sonar import ObstacleState, SonarNoise, obstacle_state
+from odin_mj.perception.tracker import AlphaBetaFilter, TrackerConfig
 from odin_mj.sim import names
-from odin_mj.sim.physics import WATER_SURFACE_Z, OdinPhysics
+from odin_mj.sim.params import BEHAVIOR_PERIOD_S
+from odin_mj.sim.physics import OdinPhysics
+from odin_mj.sim.pool import WATER_SURFACE_Z
+from odin_mj.sim.render import onboard_camera
 
 #: Choices of ``PerceptionConfig.velocity_input``.
 VELOCITY_INPUTS = ("water", "relative")
@@ -171,11 +174,14 @@ class Perception:
         self._rng = rng
         self._camera = None
         if not config.ground_truth:
-            from odin_mj.sim.render import onboard_camera
-
             self._camera = onboard_camera(physics, config.camera_width, config.camera_height)
         #: Set True to drop the target from the camera (fault injection: target lost).
         self.target_hidden = False
+
+    @property
+    def camera(self):  # noqa: ANN201 (odin_mj.sim.render.CameraRenderer)
+        """The onboard camera's renderer, or None for a ground-truth perception."""
+        return self._camera
 
     def reset(self) -> None:
         self.filter.reset()
@@ -188,8 +194,6 @@ class Perception:
         frame = self._camera.render()
         c = self.config
         if c.camera_turbidity > 0 or c.camera_noise_sigma > 0:
-            from odin_mj.perception.camera import water_attenuation
-
             rel = self.physics.target_position_body()
             frame = water_attenuation(
                 frame,
@@ -226,7 +230,7 @@ class Perception:
             )
         return det, frame
 
-    def sense(self, dt: float = 1.0) -> Percept:
+    def sense(self, dt: float = BEHAVIOR_PERIOD_S) -> Percept:
         """Read the camera and the sonars once (one behavior period of `dt` seconds)."""
         # One forward pass: the camera renders the current kinematics (a moved mocap target
         # included) and the sonar rays are cast at the current pose.
@@ -308,5 +312,6 @@ class Perception:
         return np.where(surface, np.inf, ranges)
 
     def close(self) -> None:
+        """Release the onboard camera's renderer."""
         if self._camera is not None:
             self._camera.close()

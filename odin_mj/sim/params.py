@@ -48,6 +48,10 @@ THRUST_REVERSE_MAX = 7.0
 THRUST_DEAD_BAND = 0.3
 THRUST_TAU = 0.1  #: s, first-order thrust lag (assumption)
 MAX_SPEED = 0.2 / 0.6  #: m/s: the paper, 0.2 m/s is 60 % of ODIN's maximum velocity
+#: s: the behaviors' sample time (section V): one percept, one decision and one environment step
+#: a period. The one definition: the mission's ``MissionConfig.period_s``, the soak, the
+#: reacquisition behavior and the perception's default step take it from here.
+BEHAVIOR_PERIOD_S = 1.0
 
 
 #: Largest pure surge (or sway) force: two horizontal thrusters push forwards and two backwards

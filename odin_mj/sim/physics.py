@@ -17,15 +17,12 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 
 from odin_mj.sim import names, params
+from odin_mj.sim.pool import WATER_SURFACE_Z
 
 #: Sonar range limit (m): returns beyond it, and rays that hit nothing (MuJoCo's -1), read as
 #: "no return", np.inf. Table I codifies obstacles within 4 m; 5 m leaves margin (assumption,
 #: models/README.md step 6).
 SONAR_ECHO_LIMIT_M = 5.0
-
-
-#: Height of the water surface in the world frame (m): models/pool.xml's `water_surface`.
-WATER_SURFACE_Z = 0.0
 
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -119,8 +116,6 @@ class OdinPhysics(dm_mujoco.Physics):
         self._pool_geoms = np.array([g for g in pool if g >= 0])
         self._pool_geom_set = frozenset(self._pool_geoms.tolist())
         self._sensor_stale = True
-        #: The low-level loop stepping this physics (set by `Vehicle`), or None.
-        self.vehicle = getattr(self, "vehicle", None)
         self._transducer_sites = np.array(
             [mujoco.mj_name2id(m, obj.mjOBJ_SITE, s) for s in names.SONAR_TRANSDUCERS]
         )
@@ -211,18 +206,10 @@ class OdinPhysics(dm_mujoco.Physics):
             raise PhysicsError(f"non-finite state at t = {d.time:.3f} s")
 
     def step(self, nstep: int = 1) -> None:
-        """dm_control's entry point: advance `nstep` MuJoCo steps.
-
-        With a `Vehicle` attached (`Vehicle(physics)` attaches itself), the steps run through
-        its low-level loop (velocity controller and thrust allocation every control period, the
-        target moved along its schedule), which is the plant as the behaviors see it; this is
-        what `dm_control.rl.control.Environment.step` calls once per behavior period. Without
-        one, the current controls are held (`step_physics`).
-        """
-        if self.vehicle is None:
-            self.step_physics(nstep)
-        else:
-            self.vehicle.advance(nstep)
+        """dm_control's entry point: advance `nstep` MuJoCo steps holding the current controls
+        (`step_physics`). `odin_mj.sim.vehicle.VehiclePhysics`, the physics that owns ODIN's
+        low-level loop, steps through that loop instead: the plant as the behaviors see it."""
+        self.step_physics(nstep)
 
     def refresh_sensors(self) -> None:
         """Evaluate all sensors at the current state (one mj_forward) if anything moved since."""

@@ -8,18 +8,26 @@ moves the target along its schedule: it is what `OdinPhysics.step` calls, so dm_
 set-point for a while (the rollout and the controller tests). Everything above this layer
 (behaviors, coordinators) only commands velocities.
 
-The chain, top to bottom, is the only way the simulation advances: `OdinPhysics.step` ->
+The chain, top to bottom, is the only way the simulation advances: `VehiclePhysics.step` ->
 `Vehicle.advance` -> `Vehicle._tick` (what `control_step` runs, the set-point checked once a
 behavior period) -> `OdinPhysics.step_physics` (the one `mj_step`).
+
+The link between the two is explicit: a `Vehicle` is given its physics, and `VehiclePhysics`
+(the physics of every task) makes and owns its vehicle (`VehiclePhysics.from_pool`), whose loop
+its `step` runs; nothing is attached to a physics from outside. A `Vehicle` on a plain
+`OdinPhysics` is stepped by its own `advance`, `run` or `control_step` (the rollout, the soak,
+the controller tests).
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
+from odin_mj.sim import names
 from odin_mj.sim.allocation import ThrustAllocator
 from odin_mj.sim.control import (
     ControllerConfig,
@@ -38,8 +46,8 @@ class TargetSchedule(Protocol):
 
 
 class Vehicle:
-    """Couples an `OdinPhysics` with a velocity controller and a `ThrustAllocator`, and attaches
-    itself to the physics, whose `step` then runs this low-level loop."""
+    """Couples an `OdinPhysics` with a velocity controller and a `ThrustAllocator`: the
+    low-level loop of one vehicle (the set-point is body velocity (3,), m/s)."""
 
     def __init__(
         self,
@@ -65,7 +73,6 @@ class Vehicle:
         #: every control period since the last `reset`.
         self.contact_events = 0
         self._in_contact = False
-        physics.vehicle = self
 
     def reset(self) -> None:
         """Forget the controller's state (call after resetting the physics)."""
@@ -138,3 +145,41 @@ class Vehicle:
             self.control_step()
             if callback is not None:
                 callback(self)
+
+
+class VehiclePhysics(OdinPhysics):
+    """ODIN's physics that owns its low-level loop: `from_pool` makes the `Vehicle` (velocity
+    controller and thrust allocation), and `step`, what dm_control's `Environment.step` calls
+    once a behavior period, runs it (`Vehicle.advance`): the controller and the allocator every
+    control period, the target moved along its schedule."""
+
+    #: Set by `from_pool` only: a copy or an unpickled physics (dm_control's `copy`,
+    #: `__setstate__`) has none, and says so.
+    _vehicle: Vehicle | None = None
+
+    @classmethod
+    def from_pool(
+        cls,
+        path: str | os.PathLike = names.POOL_XML,
+        controller: str = "adaptive",
+        config: ControllerConfig | None = None,
+    ) -> VehiclePhysics:
+        """The pool scene at the `neutral` keyframe, with its vehicle's `controller` ("adaptive"
+        or "pid") and gains `config`."""
+        physics = super().from_pool(path)
+        physics._vehicle = Vehicle(physics, controller, config)
+        return physics
+
+    @property
+    def vehicle(self) -> Vehicle:
+        """The low-level loop this physics steps through."""
+        if self._vehicle is None:
+            raise RuntimeError(
+                "this VehiclePhysics has no vehicle (a copy?): make one with "
+                "VehiclePhysics.from_pool"
+            )
+        return self._vehicle
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance `nstep` MuJoCo steps (whole controller periods) through the vehicle's loop."""
+        self.vehicle.advance(nstep)

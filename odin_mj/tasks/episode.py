@@ -8,11 +8,12 @@ SB3 scripts (``env.step`` of the same environment). One period is:
     percept -> controller.act -> controller.command -> env.step (set-point -> velocity
     controller -> MuJoCo -> sensing -> reward) -> controller.learn(prev, command, new) -> hooks
 
-The environment is ``dm_control.rl.control.Environment`` over ``OdinPhysics`` (whose ``step``
-runs the low-level loop, ``Vehicle.advance``) and a task of ``odin_mj.tasks.mission``. When a
-task's re-placement rule ends a dm_env episode (a LAST step), the next period starts after a
-``reset`` at the new place: the period that ended there was a transition the vehicle made, the
-jump is none, so nothing is learnt or scored across it.
+The environment is ``dm_control.rl.control.Environment`` over ``VehiclePhysics`` (whose ``step``
+runs the low-level loop, ``Vehicle.advance``) and a registered task (``odin_mj.tasks.registry``),
+made by ``make_task_environment``. The loop reads the percept through the task's public ``percept``.
+When a task's re-placement rule ends a dm_env episode (a LAST step), the next period starts after a
+``reset`` at the new place: the period that ended there was a transition the vehicle made, the jump
+is none, so nothing is learnt or scored across it.
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ import dm_env
 import numpy as np
 from dm_control.rl import control
 
-from odin_mj.tasks.mission import AvoidTask, FollowTask, MissionConfig, OdinTask, make_physics
+from odin_mj.tasks.environment import make_task_environment
+from odin_mj.tasks.faults import Faults
+from odin_mj.tasks.mission import MissionConfig, OdinTask
 
 __all__ = ["Controller", "Period", "make_environment", "run_periods"]
 
@@ -59,20 +62,24 @@ def make_environment(
     seed: int = 0,
     time_limit: float = float("inf"),
     random: int | np.random.RandomState | None = None,
+    faults: Faults | None = None,
     **task_kwargs: Any,
 ) -> control.Environment:
-    """A dm_control environment of one behavior period per step over a new physics.
+    """A dm_control environment of one behavior period per step over a new physics: the
+    registered task ``odin/<task>`` ("follow", "follow_x" or "avoid", ``odin_mj.tasks.registry``)
+    with ``config`` and ``faults`` added to it (``MissionConfig.with_faults``).
 
-    ``task``: "follow" (``FollowTask``) or "avoid" (``AvoidTask``); ``seed`` seeds the
-    perception's noise; ``random`` the task's draws; ``task_kwargs`` go to the task.
+    ``seed`` seeds the perception's noise (and a current); ``random`` the task's draws;
+    ``task_kwargs`` go to the task (e.g. ``path``, ``path_time0``).
     """
-    physics = make_physics(config)
-    tasks: dict[str, type[OdinTask]] = {"follow": FollowTask, "avoid": AvoidTask}
-    if task not in tasks:
-        raise ValueError(f"unknown task {task!r}; choose from {sorted(tasks)}")
-    the_task = tasks[task](config, seed=seed, random=random, **task_kwargs)
-    return control.Environment(
-        physics, the_task, time_limit=time_limit, control_timestep=config.period_s
+    return make_task_environment(
+        ("odin", task),
+        config,
+        faults=faults,
+        seed=seed,
+        random=random,
+        time_limit=time_limit,
+        **task_kwargs,
     )
 
 

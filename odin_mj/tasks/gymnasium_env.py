@@ -1,9 +1,11 @@
-"""Gymnasium view of the suite's environments: ``gymnasium.make("odin_mj/Follow-v0")`` and
-``gymnasium.make("odin_mj/FollowX-v0")`` (registered by ``import odin_mj``).
+"""Gymnasium view of the registered tasks: ``gymnasium.make("odin_mj/Follow-v0")`` and
+``gymnasium.make("odin_mj/FollowX-v0")``, and any task registered with a ``gymnasium_name``
+(``odin_mj.tasks.registry``, whose ids ``import odin_mj`` registers once Gymnasium loads).
 
-``OdinGymEnv`` wraps a dm_control environment of ``odin_mj.tasks.suite`` (``follow`` or
-``follow_x``) and adds nothing to its loop: ``step`` is one ``env.step`` (one behavior period,
-1 s), ``reset`` one ``env.reset``.
+``OdinGymEnv`` wraps the task's dm_control environment (``make_task_environment``, as
+``suite.load`` makes it) and adds nothing to its loop: ``step`` is one ``env.step`` (one
+behavior period, 1 s), ``reset`` one ``env.reset``. ``gymnasium.make(id, faults=Faults(...))``
+adds faults (``odin_mj.tasks.faults``).
 
 Observation: a float32 Box, the dm_control observation flattened in its spec's order, bounded
 by what each sensor can read:
@@ -26,17 +28,17 @@ Action: a Box in [-1, 1] (3 for Follow, the normalised body velocity; 1 for Foll
 command), or with ``discrete_actions=n`` ``np.linspace(-1, 1, n)`` per DOF (Discrete(n) for
 FollowX, the paper's 21-action set for DQN; MultiDiscrete([n] * 3) for Follow).
 
-Episodes (Fig. 11). A training episode is ``periods_per_episode`` periods (default: 1000 for
-FollowX, 600 for Follow) from a fresh start at a random time along the path. A task
-re-placement inside it (a target lost for 10 periods, or seen only at the saturated 3 m error;
-``odin_mj.tasks.mission``) ends the dm_env episode with discount 1, which is ``truncated=True``
-here; the next ``reset`` performs that re-placement (the path keeps its clock and the Fig. 11
-episode goes on), so no transition across the jump is ever returned. A dm_env discount of 0
-would be ``terminated=True`` (no task of ours ends that way). The last period of the Fig. 11
-episode is ``truncated=True`` with ``info["fig11_episode_return"]``, the sum of the rewards of
-its periods (Fig. 11's accumulated reward), and the next ``reset`` is a fresh start. A
-``reset(seed=...)``, ``reset(options={"fresh_start": True})`` or a reset before the episode
-ended is a fresh start too.
+Episodes (Fig. 11). A training episode is ``periods_per_episode`` periods (default: the task's
+``TaskSpec.periods_per_episode``, 1000 for FollowX, 600 for Follow) from a fresh start at a random
+time along the path. A task re-placement inside it (a target lost for 10 periods, or seen only at
+the saturated 3 m error; ``odin_mj.tasks.follow``) ends the dm_env episode with discount 1, which is
+``truncated=True`` here; the next ``reset`` performs that re-placement (the path keeps its clock and
+the Fig. 11 episode goes on), so no transition across the jump is ever returned. A dm_env discount
+of 0 would be ``terminated=True`` (no task of ours ends that way). The last period of the Fig. 11
+episode is ``truncated=True`` with ``info["fig11_episode_return"]``, the sum of the rewards of its
+periods (Fig. 11's accumulated reward), and the next ``reset`` is a fresh start. A
+``reset(seed=...)``, ``reset(options={"fresh_start": True})`` or a reset before the episode ended is
+a fresh start too.
 
 Seeding: ``reset(seed=s)`` reseeds the task's ``random`` (the start times along the path) and
 the perception's noise from ``s``, so the same seed and actions give the same trajectory.
@@ -62,13 +64,13 @@ from odin_mj.perception.camera import TARGET_ERROR_LIMIT_M, TARGET_VELOCITY_LIMI
 from odin_mj.perception.sonar import OBSTACLE_RANGE_M
 from odin_mj.sim.names import CHASE_CAMERA
 from odin_mj.sim.physics import SONAR_ECHO_LIMIT_M
+from odin_mj.sim.render import CameraRenderer
+from odin_mj.tasks.environment import make_task_environment
+from odin_mj.tasks.faults import Faults
 from odin_mj.tasks.mission import target_rewards
-from odin_mj.tasks.suite import load
+from odin_mj.tasks.registry import task_spec
 
-__all__ = ["ENV_IDS", "OdinGymEnv", "VELOCITY_BOUND_MPS"]
-
-#: Gymnasium ids and the suite task each wraps.
-ENV_IDS = {"odin_mj/Follow-v0": "follow", "odin_mj/FollowX-v0": "follow_x"}
+__all__ = ["OdinGymEnv", "VELOCITY_BOUND_MPS"]
 
 #: |velocity_body| bound, m/s: above anything ODIN's thrusters can reach (table above).
 VELOCITY_BOUND_MPS = 1.0
@@ -84,20 +86,17 @@ _BOUNDS = {
     "velocity_body": (-VELOCITY_BOUND_MPS, VELOCITY_BOUND_MPS),
 }
 
-#: Fig. 11's episode length per task (periods): its 1000 iterations; the 600 s mission.
-_PERIODS_PER_EPISODE = {"follow": 600, "follow_x": 1000}
-
 _RESET_OPTIONS = frozenset({"fresh_start"})
 
 
 class OdinGymEnv(gym.Env):
-    """A suite task (``"follow"`` or ``"follow_x"``) as a Gymnasium environment (see the
-    module's docstring for the spaces and the episode rules).
+    """A registered task (``domain``/``task``, e.g. "odin"/"follow" or "odin"/"follow_x") as a
+    Gymnasium environment (see the module's docstring for the spaces and the episode rules).
 
     Args:
-        task: the suite task, "follow" or "follow_x".
+        task: the task's name, e.g. "follow" or "follow_x".
         discrete_actions: None for a Box action; n >= 2 for n levels in [-1, 1] per DOF.
-        periods_per_episode: a Fig. 11 episode's length in periods (default 1000 / 600).
+        periods_per_episode: a Fig. 11 episode's length in periods (default: the task's).
         render_mode: None or "rgb_array" (the chase camera).
         render_width, render_height: the rendered frame's size (px).
         own_velocity: FollowX only: observe ODIN's own surge velocity (default True, as
@@ -108,7 +107,9 @@ class OdinGymEnv(gym.Env):
             percept it was chosen on (0 while the target is unseen), as a behavior trained
             alone commands (``Behavior.solo_command``; odin-mj train). Default False: the
             action as given.
-        task_kwargs: more keyword arguments for the suite task's factory (e.g. ``config``).
+        task_kwargs: more keyword arguments for ``make_task_environment`` (e.g. ``config``).
+        domain: the task's domain (default "odin").
+        faults: faults added to the task's settings (``odin_mj.tasks.faults.Faults``).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 1}
@@ -125,24 +126,22 @@ class OdinGymEnv(gym.Env):
         saturated_reset: bool | None = None,
         stop_when_unseen: bool = False,
         task_kwargs: dict | None = None,
+        domain: str = "odin",
+        faults: Faults | None = None,
     ) -> None:
         super().__init__()
-        if task not in _PERIODS_PER_EPISODE:
-            raise ValueError(f"task must be one of {sorted(_PERIODS_PER_EPISODE)}, got {task!r}")
+        spec = task_spec(domain, task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if discrete_actions is not None and int(discrete_actions) < 2:
             raise ValueError(f"discrete_actions must be >= 2 or None, got {discrete_actions}")
-        periods = _PERIODS_PER_EPISODE[task] if periods_per_episode is None else periods_per_episode
+        periods = spec.periods_per_episode if periods_per_episode is None else periods_per_episode
         if int(periods) < 1:
             raise ValueError(f"periods_per_episode must be >= 1, got {periods_per_episode}")
         kwargs = dict(task_kwargs or {})
         for name, value in (("own_velocity", own_velocity), ("saturated_reset", saturated_reset)):
-            if value is None:
-                continue
-            if task != "follow_x":
-                raise ValueError(f"{name} applies to FollowX only")
-            kwargs[name] = bool(value)
+            if value is not None:  # the task's own keywords (FollowX's); others refuse them
+                kwargs[name] = bool(value)
         # The Fig. 11 episode ends here, not by dm_control's time limit: that one counts from
         # the last reset, a re-placement included, and would start afresh after it.
         kwargs["time_limit"] = float("inf")
@@ -152,7 +151,7 @@ class OdinGymEnv(gym.Env):
         self.stop_when_unseen = bool(stop_when_unseen)
         self.render_mode = render_mode
         self.render_size = (int(render_width), int(render_height))
-        self.dm_env = load("odin", task, task_kwargs=kwargs)
+        self.dm_env = make_task_environment(spec, faults=faults, **kwargs)
 
         obs_spec = self.dm_env.observation_spec()
         self._keys = tuple(obs_spec)
@@ -185,8 +184,8 @@ class OdinGymEnv(gym.Env):
 
     # ------------------------------------------------------------------ helpers
     @property
-    def task(self):  # noqa: ANN201 (an odin_mj.tasks.suite task)
-        """The dm_control task (its percept, re-placement state and so on)."""
+    def task(self):  # noqa: ANN201 (an odin_mj.tasks.mission.OdinTask)
+        """The dm_control task (its ``percept``, re-placement state and so on)."""
         return self.dm_env.task
 
     @property
@@ -216,15 +215,11 @@ class OdinGymEnv(gym.Env):
         return command
 
     def _reseed(self, seed: int) -> None:
-        """Reseed the task's draws and the perception's noise from ``seed``."""
+        """Reseed the task's draws and the perception's noise from ``seed`` (the perception
+        is made again at the next reset, ``OdinTask.reseed``)."""
         task_seq, perception_seq = np.random.SeedSequence(seed).spawn(2)
         self.task.random.seed(task_seq.generate_state(4))
-        self.task.seed = int(perception_seq.generate_state(1)[0])
-        if self.task.perception is not None:
-            # The perception draws its generator from ``task.seed`` when it is made: make it
-            # again (the next reset binds a new one).
-            self.task.perception.close()
-            self.task.perception = None
+        self.task.reseed(int(perception_seq.generate_state(1)[0]))
 
     def _info(self, replaced: bool, end_reason: str | None) -> dict[str, Any]:
         percept = self.task.percept
@@ -289,8 +284,6 @@ class OdinGymEnv(gym.Env):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from odin_mj.sim.render import CameraRenderer
-
             width, height = self.render_size
             self._renderer = CameraRenderer(self.dm_env.physics, CHASE_CAMERA, width, height)
         return self._renderer.render()

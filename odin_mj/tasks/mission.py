@@ -4,23 +4,30 @@ dm_control's order (``dm_control.rl.control.Environment.step``): ``Task.before_s
 velocity set-point from the action, ``physics.step`` runs the period underneath (the velocity
 controller at 20 Hz and MuJoCo at 200 Hz, the target moving along its path: ``Vehicle.advance``),
 and ``Task.after_step`` reads the camera and the sonars once (``Perception.sense``). The task
-keeps that percept (``task.percept``); observations, the reward and the end of an episode come
-from it.
+keeps that percept: ``task.percept`` (public, read-only) is what a controller acts on, and the
+observations, the reward and the end of an episode come from it. ``task.close()`` releases the
+perception's renderer. The physics is a ``VehiclePhysics`` (``make_physics``), which owns the
+vehicle it steps; the task reaches the vehicle through it (``physics.vehicle``).
 
 Re-placements (the paper is silent; training only) end the dm_env episode: the step that
 triggers one returns the percept the vehicle really reached, as a LAST step with discount 1
 (a truncation), and the next ``reset`` puts the vehicle at its new place. So no transition
 across a jump is ever seen by a learner or scored (``odin_mj.tasks.episode``).
 
-- ``FollowTask``: follow the target 5 m ahead (section IV). With ``TaskConfig.lost_reset_periods``
-  a target not seen for that many periods re-places the vehicle behind it; with
-  ``replace_every`` the vehicle is re-placed with a random target error every so many periods
-  (an exploration schedule).
-- ``AvoidTask``: obstacle avoidance alone (its training): start anywhere in the pool, restart
-  elsewhere after ``stuck_reset_periods`` periods pinned against a face.
+The tasks on this base (``OdinTask``):
+
+- ``odin_mj.tasks.follow.FollowTask``: follow the target 5 m ahead (section IV). With
+  ``MissionConfig.lost_reset_periods`` a target not seen for that many periods re-places the
+  vehicle behind it; with ``replace_every`` the vehicle is re-placed with a random target error
+  every so many periods (an exploration schedule). ``Follow`` and ``FollowX`` there are the
+  dm_control suite's (and Gymnasium's) ``follow`` and ``follow_x``.
+- ``odin_mj.tasks.avoid.AvoidTask``: obstacle avoidance alone (its training): start anywhere in
+  the pool, restart elsewhere after ``stuck_reset_periods`` periods pinned against a face.
+
+Each is declared once in ``odin_mj.tasks.registry``, which every front door builds from.
 
 All randomness comes from the task's ``random`` (dm_control's convention) and the perception's
-seed.
+seed. Faults (``odin_mj.tasks.faults``) live in the configuration (``MissionConfig.with_faults``).
 """
 
 from __future__ import annotations
@@ -35,17 +42,18 @@ from dm_control.suite import base
 from dm_env import specs
 
 from odin_mj.behavior.behaviors import obstacle_rewards, target_rewards
-from odin_mj.perception.camera import DESIRED_TARGET_POSITION_BODY, TARGET_ERROR_LIMIT_M
+from odin_mj.perception.camera import DESIRED_TARGET_POSITION_BODY
 from odin_mj.perception.pipeline import Percept, Perception, PerceptionConfig
+from odin_mj.sim import names
 from odin_mj.sim.control import MAX_SPEED_MPS, ControllerConfig
 from odin_mj.sim.current import CurrentConfig, make_current
+from odin_mj.sim.params import BEHAVIOR_PERIOD_S
 from odin_mj.sim.physics import SONAR_ECHO_LIMIT_M, OdinPhysics
-from odin_mj.sim.vehicle import Vehicle
+from odin_mj.sim.vehicle import VehiclePhysics
+from odin_mj.tasks.faults import Faults
 from odin_mj.tasks.paths import SHIPPED_PATHS, TargetPath, load_shipped_path
 
 __all__ = [
-    "AvoidTask",
-    "FollowTask",
     "MissionConfig",
     "OdinTask",
     "load_path",
@@ -53,11 +61,6 @@ __all__ = [
     "target_rewards",
     "obstacle_rewards",
 ]
-
-#: The interior of the pool where a vehicle may be put down for obstacle-avoidance training
-#: (m, world frame): 0.7 m from every wall, the floor and the surface (hull radius 0.3 m + 0.4 m).
-_AVOID_START_LOW = np.array([-7.3, -9.3, -7.3])
-_AVOID_START_HIGH = np.array([7.3, 9.3, -0.7])
 
 
 def load_path(path: str | Path) -> TargetPath:
@@ -74,7 +77,7 @@ class MissionConfig:
     perception (tracker included) and the task's own settings. Defaults are the paper's
     mission; ``to_dict`` is what a run writes beside its results."""
 
-    period_s: float = 1.0  #: behavior sample time (section V)
+    period_s: float = BEHAVIOR_PERIOD_S  #: behavior sample time (section V)
     controller: str = "adaptive"  #: low-level velocity controller ("adaptive" or "pid")
     control: ControllerConfig = field(default_factory=ControllerConfig)  #: its gains
     target_path: str = "default"  #: shipped path name or CSV
@@ -130,13 +133,46 @@ class MissionConfig:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    @property
+    def faults(self) -> Faults:
+        """The faults this configuration holds (``odin_mj.tasks.faults``)."""
+        return Faults(
+            failed_thrusters=() if self.failed_thruster is None else (self.failed_thruster,),
+            sonar_dropout=self.perception.sonar_dropout,
+            camera_blackout=self.target_lost,
+            current=self.current,
+        )
 
-def make_physics(config: MissionConfig) -> OdinPhysics:
-    """The pool's physics with ODIN's low-level loop attached (``physics.vehicle``)."""
-    physics = OdinPhysics.from_pool()
-    vehicle = Vehicle(physics, config.controller, config.control)
-    if config.failed_thruster is not None:
-        vehicle.fail_thruster(config.failed_thruster)
+    def with_faults(self, faults: Faults | None) -> MissionConfig:
+        """This configuration with ``faults`` added: a failed thruster, a blackout or a current
+        of ``faults`` replaces the configuration's, a dropout above 0 replaces the sensors' ping
+        loss (``PerceptionConfig.realistic``'s included); None or ``Faults()`` changes nothing.
+        A mission records one failed thruster (``failed_thruster``)."""
+        if faults is None:
+            return self
+        if len(faults.failed_thrusters) > 1:
+            raise ValueError(
+                f"a mission fails at most one thruster, got {list(faults.failed_thrusters)}"
+            )
+        changes: dict = {}
+        if faults.failed_thrusters:
+            changes["failed_thruster"] = faults.failed_thrusters[0]
+        if faults.sonar_dropout > 0:
+            changes["perception"] = dataclasses.replace(
+                self.perception, sonar_dropout=faults.sonar_dropout
+            )
+        if faults.camera_blackout is not None:
+            changes["target_lost"] = faults.camera_blackout
+        if faults.current is not None:
+            changes["current"] = faults.current
+        return dataclasses.replace(self, **changes) if changes else self
+
+
+def make_physics(config: MissionConfig, model: str | Path = names.POOL_XML) -> VehiclePhysics:
+    """The scene ``model`` (default: the pool) with ODIN's low-level loop (``physics.vehicle``,
+    ``config``'s controller and gains) and the configuration's failed thruster."""
+    physics = VehiclePhysics.from_pool(model, config.controller, config.control)
+    config.faults.fail_thrusters(physics.vehicle)
     return physics
 
 
@@ -179,8 +215,10 @@ class OdinTask(base.Task):
         self.path = path
         self.schedule = _PathSchedule(path)
         self.seed = int(seed)
-        self.perception: Perception | None = None
-        self.percept: Percept | None = None
+        #: The faults acting (from ``config``: thruster, blackout and current act here).
+        self.faults = config.faults
+        self._perception: Perception | None = None
+        self._percept: Percept | None = None
         #: Why the current dm_env episode ends (after ``get_termination``), or None.
         self.end_reason: str | None = None
         #: Re-placements done since the last fresh start.
@@ -203,13 +241,41 @@ class OdinTask(base.Task):
         self._next_replacement = np.asarray(offset_body, dtype=float)
         self._replace_clock = self.schedule.path_time0 + float(physics.data.time)
 
+    @property
+    def percept(self) -> Percept | None:
+        """What the camera and the sonars gave at the end of the last period (or at the
+        reset): what a controller acts on (public API; None before the first reset)."""
+        return self._percept
+
+    @property
+    def perception(self) -> Perception | None:
+        """The vehicle's perception (made at the first reset, None before and after
+        ``close``)."""
+        return self._perception
+
+    def reseed(self, seed: int) -> None:
+        """Seed the perception's noise and the current's process with ``seed`` from the next
+        reset on (both are made again then; the task's ``random`` is seeded apart)."""
+        self.seed = int(seed)
+        self.close()
+
+    def close(self) -> None:
+        """Release the perception (its renderer); the next reset makes a new one."""
+        if self._perception is not None:
+            self._perception.close()
+            self._perception = None
+
     # ------------------------------------------------------------------ set-up
     def _bind(self, physics: OdinPhysics) -> None:
-        if self.perception is None:
-            self.perception = Perception(physics, self.config.perception, self.seed)
+        if not isinstance(physics, VehiclePhysics):
+            raise TypeError(
+                f"a mission task runs on a VehiclePhysics (make_physics), got {type(physics)}"
+            )
+        if self._perception is None:
+            self._perception = Perception(physics, self.config.perception, self.seed)
             physics.vehicle.target_schedule = self.schedule
-            if self.config.current is not None:  # still water: nothing to step every tick
-                physics.vehicle.current = make_current(self.config.current, self.seed)
+            if self.faults.current is not None:  # still water: nothing to step every tick
+                physics.vehicle.current = make_current(self.faults.current, self.seed)
 
     @property
     def path_time(self) -> float:
@@ -225,7 +291,7 @@ class OdinTask(base.Task):
         self._next_replacement = None
         physics.reset_to_neutral()
         physics.vehicle.reset()  # the current starts again too (a fresh draw of its process)
-        self.perception.reset()
+        self._perception.reset()
         self.end_reason = None
         if replacement is None:
             self.replacements = 0
@@ -241,7 +307,11 @@ class OdinTask(base.Task):
         raise NotImplementedError
 
     def _after_reset(self, physics: OdinPhysics) -> None:
-        self.percept = self.perception.sense(self.config.period_s)
+        self._sense()
+
+    def _sense(self) -> None:
+        """Read the camera and the sonars once: the percept of the period just ended."""
+        self._percept = self._perception.sense(self.config.period_s)
 
     def _place_behind_target(
         self, physics: OdinPhysics, offset_body: np.ndarray | None = None
@@ -265,10 +335,8 @@ class OdinTask(base.Task):
         physics.vehicle.setpoint_body = np.clip(velocity, -1.0, 1.0) * MAX_SPEED_MPS
 
     def after_step(self, physics: OdinPhysics) -> None:
-        lost = self.config.target_lost
-        t = float(physics.data.time)
-        self.perception.target_hidden = lost is not None and lost[0] <= t < lost[0] + lost[1]
-        self.percept = self.perception.sense(self.config.period_s)
+        self._perception.target_hidden = self.faults.camera_blind(float(physics.data.time))
+        self._sense()
 
     def get_termination(self, physics: OdinPhysics) -> float | None:
         """1.0 (a truncation) when a re-placement rule fires; the re-placement itself happens
@@ -297,7 +365,7 @@ class OdinTask(base.Task):
         )
 
     def get_observation(self, physics: OdinPhysics) -> collections.OrderedDict:
-        p = self.percept
+        p = self._percept
         ranges = np.where(np.isfinite(p.sonar_ranges), p.sonar_ranges, SONAR_ECHO_LIMIT_M)
         return collections.OrderedDict(
             target_error=np.array(p.target.error, dtype=float),
@@ -308,142 +376,3 @@ class OdinTask(base.Task):
             sonar_ranges=np.array(ranges, dtype=float),
             velocity_body=np.array(p.own_velocity, dtype=float),
         )
-
-    def close(self) -> None:
-        if self.perception is not None:
-            self.perception.close()
-
-
-class FollowTask(OdinTask):
-    """Follow the moving target 5 m ahead (section IV).
-
-    Reward: the mean over ``reward_dofs`` of Table II's critic (-1 on every DOF while the target
-    is not seen), in [-1, 1]: the paper's units, so an episode's return is Fig. 11's
-    accumulated reward.
-    """
-
-    def __init__(
-        self,
-        config: MissionConfig,
-        path: TargetPath | None = None,
-        seed: int = 0,
-        random: int | np.random.RandomState | None = None,
-        path_time0: float | None = None,
-    ) -> None:
-        """``path_time0``: where along the path a fresh start begins (s); None draws it from
-        ``random`` over the path's period."""
-        super().__init__(
-            config, path if path is not None else load_path(config.target_path), seed, random
-        )
-        self.start_time = path_time0
-        self._unseen = 0
-        self._periods = 0
-
-    def _fresh_start(self, physics: OdinPhysics) -> None:
-        start = self.start_time
-        if start is None:
-            start = float(self._uniform(0.0, self.path.period))
-        self.schedule.path_time0 = float(start)
-        self._unseen = 0
-        self._periods = 0
-        if self.config.replace_every:
-            offset = self._exploration_offset()
-        elif self.config.start_offset_m:
-            offset = self._exploration_offset(self.config.start_offset_m)
-        else:
-            offset = None
-        self._place_behind_target(physics, offset)
-
-    def _exploration_offset(self, half_range: float | None = None) -> np.ndarray:
-        mask = np.zeros(3)
-        mask[list(self.config.replace_dofs)] = 1.0
-        c = self.config.replace_offset_m if half_range is None else half_range
-        return self._uniform(-c, c, 3) * mask
-
-    def _after_reset(self, physics: OdinPhysics) -> None:
-        self._unseen = 0
-        super()._after_reset(physics)
-        if self.replacements == 0 and self.config.settle_periods:
-            physics.vehicle.setpoint_body = np.zeros(3)
-            vehicle = physics.vehicle
-            per_period = round(self.config.period_s / vehicle.control_period_s)
-            physics.step(vehicle.substeps * per_period * self.config.settle_periods)
-            self.percept = self.perception.sense(self.config.period_s)
-
-    def after_step(self, physics: OdinPhysics) -> None:
-        super().after_step(physics)
-        self._periods += 1
-        cfg = self.config
-        if cfg.lost_reset_periods:
-            p = self.percept
-            seen = p.target.visible and not (
-                cfg.saturated_counts_as_lost
-                and np.abs(p.target.error).max() >= TARGET_ERROR_LIMIT_M
-            )
-            self._unseen = 0 if seen else self._unseen + 1
-            if self._unseen >= cfg.lost_reset_periods:
-                self.end_reason = "lost"
-                self._schedule_replacement(physics, np.zeros(3))
-        if cfg.replace_every and self._periods % cfg.replace_every == 0:
-            self.end_reason = "explore"  # its random error replaces a lost target's zero one
-            self._schedule_replacement(physics, self._exploration_offset())
-
-    def get_termination(self, physics: OdinPhysics) -> float | None:
-        return 1.0 if self._next_replacement is not None else None
-
-    def get_reward(self, physics: OdinPhysics) -> float:
-        return float(np.mean(target_rewards(self.percept)[list(self.config.reward_dofs)]))
-
-
-class AvoidTask(OdinTask):
-    """Obstacle avoidance alone: start anywhere in the pool (often near a face), the target
-    parked out of the way. Reward: the mean over ``reward_dofs`` of Table I's critic."""
-
-    #: The target's parking place: behind the far wall's side of the pool, near the surface.
-    PARKED_TARGET = TargetPath.from_waypoints(np.array([[0, 0, 9.0, -0.6], [100, 0, 9.0, -0.6]]))
-
-    def __init__(
-        self,
-        config: MissionConfig,
-        seed: int = 0,
-        random: int | np.random.RandomState | None = None,
-    ) -> None:
-        super().__init__(config, self.PARKED_TARGET, seed, random)
-        self._stuck = 0
-        self._periods = 0
-
-    def initialize_episode(self, physics: OdinPhysics) -> None:
-        self._next_replacement = None  # every start is a fresh one, somewhere in the pool
-        super().initialize_episode(physics)
-
-    def _fresh_start(self, physics: OdinPhysics) -> None:
-        self.schedule.path_time0 = 0.0
-        physics.set_target_position_world(self.path.position(0.0))
-        physics.data.qpos[:3] = self._uniform(_AVOID_START_LOW, _AVOID_START_HIGH)
-        physics.forward()
-        self._stuck = 0
-        self._periods = 0
-
-    def _after_reset(self, physics: OdinPhysics) -> None:
-        # The first percept after one period at rest: the sonars' state of the start.
-        physics.vehicle.setpoint_body = np.zeros(3)
-        physics.step(
-            physics.vehicle.substeps
-            * round(self.config.period_s / physics.vehicle.control_period_s)
-        )
-        self.percept = self.perception.sense(self.config.period_s)
-
-    def after_step(self, physics: OdinPhysics) -> None:
-        super().after_step(physics)
-        self._periods += 1
-        self._stuck = self._stuck + 1 if physics.pool_contacts() else 0
-        if self._stuck >= self.config.stuck_reset_periods:
-            self.end_reason = "stuck"
-        elif self.config.replace_every and self._periods % self.config.replace_every == 0:
-            self.end_reason = "explore"
-
-    def get_termination(self, physics: OdinPhysics) -> float | None:
-        return 1.0 if self.end_reason is not None else None
-
-    def get_reward(self, physics: OdinPhysics) -> float:
-        return float(np.mean(obstacle_rewards(self.percept)[list(self.config.reward_dofs)]))

@@ -54,21 +54,18 @@ import numpy as np
 from odin_mj.perception.camera import FOLLOW_DISTANCE_M
 from odin_mj.sim import names
 from odin_mj.sim.physics import OdinPhysics
+from odin_mj.sim.pool import interior_box
 from odin_mj.tasks.paths import HEADER, TARGET_RADIUS_M, TargetPath
 
 __all__ = [
     "GeneratedPath",
     "PathGenConfig",
     "PoolGeometry",
-    "SURFACE_Z_M",
     "generate_path",
     "generate_paths",
     "path_csv",
 ]
 
-#: The water surface, world z (m): the frame's definition (models/pool.xml), not a geom the
-#: sonars see.
-SURFACE_Z_M = 0.0
 #: Attempts at drawing one path before giving up (a config whose envelope cannot be met).
 MAX_ATTEMPTS = 200
 #: Samples per second of period when checking a curve's approach distances.
@@ -167,33 +164,7 @@ class PoolGeometry:
     def from_physics(cls, physics: OdinPhysics) -> PoolGeometry:
         """Read the interior from the pool geoms and the start pose from the keyframe."""
         m, d = physics.model.ptr, physics.data.ptr
-        mujoco.mj_kinematics(m, d)  # geom poses of the current model (an edited one too)
-        low = np.full(3, -np.inf)
-        high = np.full(3, np.inf)
-        high[2] = SURFACE_Z_M
-        for geom in names.POOL_GEOMS:
-            g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
-            if g < 0:
-                raise ValueError(f"pool geom {geom!r} missing from the model")
-            centre = d.geom_xpos[g]
-            rot = d.geom_xmat[g].reshape(3, 3)
-            if not np.allclose(np.abs(rot), np.eye(3), atol=1e-6):
-                raise ValueError(f"pool geom {geom!r} is not axis-aligned")
-            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
-                if rot[2, 2] < 0:
-                    raise ValueError(f"pool plane {geom!r} faces down")
-                low[2] = max(low[2], centre[2])  # the floor: a plane facing up
-                continue
-            if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
-                raise ValueError(f"pool geom {geom!r} is neither a plane nor a box")
-            half = m.geom_size[g]
-            axis = int(np.argmin(half))  # a wall's thin axis
-            if centre[axis] > 0:
-                high[axis] = min(high[axis], centre[axis] - half[axis])
-            else:
-                low[axis] = max(low[axis], centre[axis] + half[axis])
-        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
-            raise ValueError(f"the pool geoms do not close a box: low {low}, high {high}")
+        low, high = interior_box(m, d)  # an edited model's geoms as they are
         key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, names.NEUTRAL_KEY)
         if key < 0:
             raise ValueError(f"keyframe {names.NEUTRAL_KEY!r} missing from the model")

@@ -50,8 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: Pool interior, world frame, metres: ((x_min, x_max), (y_min, y_max), (z_min, z_max)).
-POOL_INTERIOR_BOUNDS: tuple[tuple[float, float], ...] = ((-8.0, 8.0), (-10.0, 10.0), (-8.0, 0.0))
+from odin_mj.sim.pool import POOL_INTERIOR_BOUNDS
+
 #: Radius of the spherical target, metres: the default margin kept from every pool face.
 TARGET_RADIUS_M = 0.25
 #: Fastest the target may move, m/s (ODIN's top speed is about 0.33 m/s, section V).

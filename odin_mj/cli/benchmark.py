@@ -1,0 +1,87 @@
+"""`odin-mj benchmark`: coordinators x paths x seeds in parallel; table, JSON, figure."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from odin_mj.apps.benchmark import REPORTING_PATH_SEED, TUNING_PATH_SEED, run_benchmark
+from odin_mj.cli.faults import (
+    add_faults,
+    add_saturation,
+    benchmark_config,
+    check_mission_seconds,
+    target_lost,
+)
+from odin_mj.cli.options import (
+    add_mission_seconds,
+    add_no_progress,
+    add_out,
+    add_path_seed,
+    add_seeds,
+    add_weights,
+    add_workers,
+)
+
+#: Every coordinator the README's benchmark compares.
+DEFAULT_COORDINATORS = "hybrid,hybrid-paper,subsumption,schema"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--paths",
+        default="random:6",
+        help="comma-separated: random:N, shipped path names, CSV files",
+    )
+    add_path_seed(
+        parser,
+        TUNING_PATH_SEED,
+        f"seed of the random paths ({TUNING_PATH_SEED}: the tuning set; "
+        f"{REPORTING_PATH_SEED}: the reporting set)",
+    )
+    add_seeds(parser)
+    parser.add_argument(
+        "--coordinators",
+        default=DEFAULT_COORDINATORS,
+        help="comma-separated coordinators, each NAME[:switch...], e.g. hybrid:per_axis=0, "
+        "hybrid:+reacquire-target, hybrid:command=velocity",
+    )
+    parser.add_argument(
+        "--add-behavior",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="add a behavior below the mission's two for every coordinator "
+        "(repeatable), e.g. reacquire-target",
+    )
+    add_mission_seconds(parser)
+    add_workers(parser)
+    add_weights(parser)
+    add_faults(parser, every_run=True)
+    add_saturation(parser)
+    add_out(parser, "runs/benchmark", "benchmark.md, benchmark.json, benchmark.png, paths/")
+    add_no_progress(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    check_mission_seconds(args.seconds)  # checked again by run_benchmark
+    extra = "".join(f":+{name}" for name in args.add_behavior)
+    result = run_benchmark(
+        [p for p in args.paths.split(",") if p.strip()],
+        [c.strip() + extra for c in args.coordinators.split(",") if c.strip()],
+        seeds=args.seeds,
+        seconds=args.seconds,
+        workers=args.workers,
+        out=args.out,
+        path_seed=args.path_seed,
+        weights=args.weights,
+        progress=not args.no_progress,
+        target_lost=target_lost(args),
+        config=benchmark_config(args),
+    )
+    print((Path(args.out) / "benchmark.md").read_text(), end="")
+    print(
+        f"wrote {args.out}/benchmark.md, benchmark.json and benchmark.png: "
+        f"{result['missions']} missions, wall time {result['wall_time_s']:.0f} s"
+    )
+    return 0

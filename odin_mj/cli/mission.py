@@ -1,0 +1,63 @@
+"""`odin-mj mission`: the target-following mission on the learnt weights."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from odin_mj.apps.mission import WEIGHTS_DIR, run_mission
+from odin_mj.behavior.coordination import COORDINATORS
+from odin_mj.cli.faults import add_mission_plant, mission_config
+from odin_mj.cli.options import (
+    add_mission_seconds,
+    add_no_video,
+    add_out,
+    add_seed,
+    add_weights,
+    check_video_tools,
+)
+from odin_mj.tasks.mission import MissionConfig
+from odin_mj.tasks.paths import SHIPPED_PATHS
+
+
+def add_target_path(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--target-path",
+        default=MissionConfig.target_path,
+        help=f"the target's path: a shipped one ({', '.join(SHIPPED_PATHS)}) or a CSV t,x,y,z",
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--coordinator", choices=list(COORDINATORS), default="hybrid", help="the coordinator"
+    )
+    add_target_path(parser)
+    add_weights(parser)
+    add_mission_plant(parser)
+    add_mission_seconds(parser)
+    add_seed(parser, "the mission's seed: 0 starts at the path's t = 0, others at a random point")
+    add_out(parser, "runs/mission", "metrics.json, Figs. 12-15, mission.mp4")
+    add_no_video(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = mission_config(args)
+    if not args.no_video:
+        check_video_tools()
+    metrics = run_mission(
+        args.seconds,
+        args.coordinator,
+        args.seed,
+        args.target_path,
+        args.weights or WEIGHTS_DIR,
+        args.out,
+        not args.no_video,
+        config,
+    )
+    print(json.dumps({k: v for k, v in metrics.items() if k != "config"}))
+    print(
+        f"wrote {args.out}/metrics.json, fig12-15 PNGs"
+        + ("" if args.no_video else " and mission.mp4")
+    )
+    return 0

@@ -1,0 +1,137 @@
+"""The target tracker of Table II's speed input: an alpha-beta filter of the detected target
+position, per axis (``AlphaBetaFilter``) and its gains (``TrackerConfig``).
+
+Plain NumPy, no MuJoCo: ``odin_mj.perception.pipeline`` feeds it the detector's positions once a
+behavior period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["AlphaBetaFilter", "TrackerConfig"]
+
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Gains of the target tracker (``AlphaBetaFilter``): Benedict-Bordner alpha 0.5,
+    beta = alpha^2 / (2 - alpha) = 1/6, a track dropped after 3 missed periods."""
+
+    alpha: float = 0.5  #: position gain, in (0, 1]
+    beta: float = 1.0 / 6.0  #: velocity gain, in (0, 4 - 2 alpha)
+    max_misses: int = 3  #: consecutive missed detections before the track is reset
+
+
+class AlphaBetaFilter:
+    """Alpha-beta tracker of the target's position and velocity (Table II's speed input).
+
+    Standard steady-state alpha-beta filter with a constant-velocity model, per axis:
+
+        predict:  x_p = x + v dt
+        correct:  r = z - x_p;  x = x_p + alpha r;  v = v + (beta / dt) r
+
+    The default gains are the Benedict-Bordner pair beta = alpha^2 / (2 - alpha) with alpha = 0.5
+    (beta = 1/6): critically damped, and with white position noise sigma the velocity noise is
+    about 0.2 sigma / dt. The first detection sets the position (velocity 0); the second sets the
+    velocity from the two-point difference, so a constant velocity is tracked exactly from then
+    on without the slow start of a zero initial velocity.
+
+    A missing detection (``None``) only predicts. After ``max_misses`` consecutive misses the
+    track is dropped (``reset``): position unknown and velocity zero, which is what the behavior
+    sees while the target is not visible anyway.
+
+    The velocity is that of the positions fed in, m/s: ``sensing.Perception`` feeds positions
+    in the navigation frame (so the estimate is the target's velocity through the water) or,
+    with ``velocity_input="relative"``, in the body frame.
+    """
+
+    def __init__(
+        self,
+        alpha: float = 0.5,
+        beta: float = 1.0 / 6.0,
+        dt: float = 1.0,
+        max_misses: int = 3,
+    ) -> None:
+        """Args:
+        alpha: position gain, in (0, 1].
+        beta: velocity gain, in (0, 2) and below 4 - 2 alpha (stability).
+        dt: default time between updates, seconds (the paper's 1 s behavior period).
+        max_misses: consecutive ``None`` updates tolerated before the track is reset.
+        """
+        if not 0.0 < alpha <= 1.0:
+            raise ValueError(f"alpha must be in (0, 1], got {alpha}")
+        if not 0.0 < beta < 4.0 - 2.0 * alpha:
+            raise ValueError(f"beta must be in (0, 4 - 2 alpha), got {beta}")
+        if dt <= 0.0:
+            raise ValueError(f"dt must be positive, got {dt}")
+        if max_misses < 0:
+            raise ValueError(f"max_misses must be >= 0, got {max_misses}")
+        self.alpha = float(alpha)
+        self.beta = float(beta)
+        self.dt = float(dt)
+        self.max_misses = int(max_misses)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track: no position, zero velocity."""
+        self._x: np.ndarray | None = None
+        self._v = np.zeros(3)
+        self._n_updates = 0
+        self._misses = 0
+
+    @property
+    def position(self) -> np.ndarray | None:
+        """Filtered position (3,), body frame, metres; None without a track."""
+        return None if self._x is None else self._x.copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Velocity estimate (3,), body frame, m/s; zeros without a track."""
+        return self._v.copy()
+
+    @property
+    def misses(self) -> int:
+        """Consecutive updates without a detection."""
+        return self._misses
+
+    def update(self, position: np.ndarray | None, dt: float | None = None) -> np.ndarray:
+        """Fold in one measurement (or a miss) and return the velocity estimate (3,), m/s.
+
+        Args:
+            position: measured target position (3,), body frame, metres; None if not detected.
+            dt: time since the previous update, seconds; defaults to the constructor's ``dt``.
+        """
+        dt = self.dt if dt is None else float(dt)
+        if dt <= 0.0:
+            raise ValueError(f"dt must be positive, got {dt}")
+        if position is None:
+            if self._x is not None:
+                self._misses += 1
+                if self._misses > self.max_misses:
+                    self.reset()
+                else:
+                    self._x = self._x + self._v * dt
+            return self.velocity
+
+        z = np.asarray(position, dtype=float)
+        if z.shape != (3,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"position must be a finite (3,) array, got {position!r}")
+        self._misses = 0
+        if self._x is None:
+            self._x = z.copy()
+            self._v = np.zeros(3)
+            self._n_updates = 1
+        elif self._n_updates == 1:
+            self._v = (z - self._x) / dt
+            self._x = z.copy()
+            self._n_updates = 2
+        else:
+            predicted = self._x + self._v * dt
+            residual = z - predicted
+            self._x = predicted + self.alpha * residual
+            self._v = self._v + (self.beta / dt) * residual
+            self._n_updates += 1
+        return self.velocity

@@ -1,0 +1,111 @@
+"""The dm_control environment of a registered task: ``make_task_environment``.
+
+Every front door makes its environment here, from the task's ``TaskSpec``
+(``odin_mj.tasks.registry``): dm_control's ``suite.load``, the Gymnasium environments and
+``odin_mj.tasks.episode.make_environment`` (training, the mission, the benchmark). One
+environment step is one behavior period: ``control_timestep`` is the configuration's
+``period_s``, the physics a ``VehiclePhysics`` stepping ODIN's low-level loop underneath
+(``make_physics``).
+
+Seeds: an explicit ``seed`` seeds the perception's noise and the current, ``random`` the task's
+draws (dm_control's convention: an integer, a ``RandomState`` or None). Without a ``seed``, as
+the suite's loader is called, an integer ``random`` seeds both, and a ``RandomState`` gives the
+perception's seed from its own stream, so that one ``random`` makes the whole environment
+reproducible (``split_seeds``).
+"""
+
+from __future__ import annotations
+
+import collections
+from typing import Any
+
+import numpy as np
+from dm_control.rl import control
+from dm_env import specs
+
+from odin_mj.tasks.faults import Faults
+from odin_mj.tasks.mission import MissionConfig, make_physics
+from odin_mj.tasks.registry import TaskSpec, load_entry, task_spec
+
+__all__ = ["Environment", "make_task_environment", "split_seeds"]
+
+
+class Environment(control.Environment):
+    """``control.Environment`` whose ``observation_spec`` follows ``flat_observation`` and
+    whose ``close`` closes the task.
+
+    dm_control flattens the observations themselves, but returns a task's own
+    ``observation_spec`` unflattened; the suite's domains get away with it by deriving theirs
+    from an observation. Ours come from the percept, which exists only after a reset, so the
+    spec is declared by the task and flattened here the way ``control.flatten_observation``
+    flattens the observations (the spec's order, one float64 vector).
+    """
+
+    def __init__(self, physics, task, *, flat_observation: bool = False, **kwargs) -> None:  # noqa: ANN001, ANN003
+        super().__init__(physics, task, flat_observation=flat_observation, **kwargs)
+        self._flat = bool(flat_observation)
+
+    def observation_spec(self) -> collections.OrderedDict:
+        spec = super().observation_spec()
+        if not self._flat:
+            return spec
+        size = sum(int(np.prod(s.shape)) for s in spec.values())
+        dtype = np.result_type(*(s.dtype for s in spec.values()))
+        key = control.FLAT_OBSERVATION_KEY
+        return collections.OrderedDict([(key, specs.Array((size,), dtype, name=key))])
+
+    def close(self) -> None:
+        """Release the task's perception (its renderer, ``task.close()``)."""
+        self.task.close()
+        super().close()
+
+
+def split_seeds(
+    random: int | np.random.RandomState | None,
+) -> tuple[int, int | np.random.RandomState]:
+    """(perception seed, the task's ``random``). An integer seeds both, as the mission does;
+    otherwise the perception's seed is drawn from the task's generator, so that a
+    ``RandomState`` makes the whole environment reproducible and None none of it."""
+    if isinstance(random, int | np.integer):
+        return int(random), int(random)
+    state = random if isinstance(random, np.random.RandomState) else np.random.RandomState(random)
+    return int(state.randint(2**31 - 1)), state
+
+
+def make_task_environment(
+    spec: TaskSpec | tuple[str, str],
+    config: MissionConfig | None = None,
+    *,
+    faults: Faults | None = None,
+    seed: int | None = None,
+    random: int | np.random.RandomState | None = None,
+    time_limit: float | None = None,
+    environment_kwargs: dict | None = None,
+    **task_kwargs: Any,
+) -> Environment:
+    """The dm_control environment of ``spec`` (a ``TaskSpec`` or its (domain, name)).
+
+    ``config``: the mission's settings (default: the spec's, ``MissionConfig(**spec.config)``);
+    ``faults``: added to them (``MissionConfig.with_faults``); ``seed`` and ``random``: see the
+    module docstring; ``time_limit``: dm_control's episode limit, s (default: the spec's);
+    ``environment_kwargs`` go to ``control.Environment`` (e.g. ``flat_observation=True``),
+    ``task_kwargs`` to the task class (e.g. ``path``, ``own_velocity``).
+    """
+    if not isinstance(spec, TaskSpec):
+        spec = task_spec(*spec)
+    config = MissionConfig(**spec.config) if config is None else config
+    if not isinstance(config, MissionConfig):
+        raise TypeError(f"config must be a MissionConfig, got {type(config).__name__}")
+    if faults is not None and not isinstance(faults, Faults):
+        raise TypeError(f"faults must be a Faults, got {type(faults).__name__}")
+    config = config.with_faults(faults)
+    if seed is None:
+        seed, random = split_seeds(random)
+    task = load_entry(spec.task)(config, seed=seed, random=random, **task_kwargs)
+    return Environment(
+        make_physics(config, spec.model),
+        task,
+        time_limit=spec.time_limit if time_limit is None else time_limit,
+        control_timestep=config.period_s,
+        **(environment_kwargs or {}),
+    )
