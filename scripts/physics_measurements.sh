@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 11's re-measurement of everything that stands on the plant (docs/physics.md), in one
+# The re-measurement of everything that stands on the plant (docs/physics.md), in one
 # folder: the physics, control and current tests with their printed margins, every shipped path
 # with every coordinator, the three faults, the mission in currents (0.05 and 0.1 m/s, across
 # and along the path, each coordinator), a random current, the realistic sensors, and bench.

@@ -1,4 +1,4 @@
-"""Tables for docs/physics.md from mission outputs (issue 11: before/after the plant changes).
+"""Tables for docs/physics.md from mission outputs (before/after the plant changes).
 
 Usage:
     python scripts/physics_summary.py before_after BEFORE_DIR AFTER_DIR OUT_STEM

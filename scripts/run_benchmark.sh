@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The coordination benchmark on the README's reporting set (issue 13): 30 random paths of
+# The coordination benchmark on the README's reporting set: 30 random paths of
 # path-seed 2026 (never tuned on; path-seed 1 is the tuning set) x 3 seeds x 600 s, every
 # coordinator, camera in the loop; then the 30 paths with each fault and a 0.1 m/s current
 # (FAULT_SEEDS seeds each, default 1). Writes renders/benchmark/ (tables, JSON, plots). About

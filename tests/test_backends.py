@@ -7,7 +7,8 @@ import sys
 
 import pytest
 
-from odin_mj.apps.train import TrainConfig, run_trial, train
+from odin_mj.apps.train import run_trial, train
+from odin_mj.apps.trial import TrainConfig
 from odin_mj.cli import main
 
 TINY = TrainConfig(trials=2, episodes=2, iterations=20, seed=3)

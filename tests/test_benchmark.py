@@ -1,4 +1,4 @@
-"""`odin-mj benchmark` and `odin-mj paths` (issue 13): paths, summary, outputs, CLI errors."""
+"""`odin-mj benchmark` and `odin-mj paths`: paths, summary, outputs, CLI errors."""
 
 from __future__ import annotations
 
@@ -128,6 +128,10 @@ def test_cli_paths_writes_csvs_and_a_figure(tmp_path, capsys):
     ],
 )
 def test_cli_errors_are_one_line(argv, message, tmp_path, capsys):
-    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    try:
+        rc = main([*argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:  # an argument refused by its type, as argparse ends a command
+        rc = exc.code
+    assert rc == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and err.startswith("odin-mj ")

@@ -172,7 +172,7 @@ def test_group_saturation_keeps_heave_free_of_the_horizontal_commands():
 
 
 def test_the_saturation_mode_reaches_the_vehicle_from_every_command():
-    from odin_mj.apps.train import make_training_config
+    from odin_mj.apps.trial import make_training_config
     from odin_mj.cli import build_parser
     from odin_mj.cli.faults import benchmark_config as _benchmark_config
     from odin_mj.cli.faults import mission_config as _mission_config

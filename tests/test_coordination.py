@@ -158,7 +158,7 @@ def test_node_activation_at_least_dominant(d: BehaviorResponse, nd: BehaviorResp
     assert out.activation <= 1.0
 
 
-# -- per-axis activation (issue 13) ----------------------------------------------------------
+# -- per-axis activation ----------------------------------------------------------------------
 
 axis_responses = st.builds(
     lambda v, a, axes: BehaviorResponse(
@@ -255,7 +255,7 @@ def test_coordinator_specs() -> None:
         split_spec("hybrid::k=2")
 
 
-# -- obstacle avoidance's response (the normalisation bug, issue 13) -------------------------
+# -- obstacle avoidance's response (the normalisation bug) --------------------------------
 
 
 class _FixedLearner:

@@ -164,7 +164,8 @@ def test_obstacle_avoidance_with_one_network_zeroes_unseen_axes() -> None:
 def test_train_with_one_network_per_behavior(tmp_path: Path) -> None:
     """`odin-mj train target-following --dof all --learner-set network_per="behavior"`: one
     network in the trial's file, and a per-DOF-only setting refused before any work."""
-    from odin_mj.apps.train import TrainConfig, train
+    from odin_mj.apps.train import train
+    from odin_mj.apps.trial import TrainConfig
 
     cfg = TrainConfig(
         dof="all",

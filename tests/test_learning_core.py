@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from odin_mj.apps.train import TrainConfig
+from odin_mj.apps.trial import TrainConfig
 from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 from odin_mj.learning.checkpoint import WeightsError, read_checkpoint, write_checkpoint
 from odin_mj.learning.config import REMOVED_FIELDS, NQLConfig, json_fields
@@ -43,7 +43,7 @@ BAD = [
     ("n_actions", 21.0, "n_actions must be an integer"),
     ("n_actions", True, "n_actions must be an integer"),
     ("n_actions", 2001, "n_actions must lie in [3, 1001]"),
-    ("hidden", [0], "hidden must lie in [1, 4096]"),
+    ("hidden", [0], "hidden must lie in [1, 512]"),
     ("hidden", [1.5], "hidden must be a non-empty tuple of ints"),
     ("hidden", [], "hidden must be a non-empty tuple of ints"),
     ("hidden", "x", "hidden must be a non-empty tuple of ints"),
@@ -51,9 +51,9 @@ BAD = [
     ("input_range", [3.0, -0.3], "input_range must lie in (0, inf)"),
     ("adam_betas", [0.9, 1.0], "adam_betas must lie in [0, 0.999999]"),
     ("adam_betas", [0.9], "adam_betas must be a tuple of 2 floats"),
-    ("replay_size", 10**12, "replay_size must lie in [0, 1e+07]"),
-    ("replay_batch", 0, "replay_batch must lie in [1, 100000]"),
-    ("updates_per_step", 0, "updates_per_step must lie in [1, 1000]"),
+    ("replay_size", 10**12, "replay_size must lie in [0, 1e+06]"),
+    ("replay_batch", 0, "replay_batch must lie in [1, 1024]"),
+    ("updates_per_step", 0, "updates_per_step must lie in [1, 64]"),
     ("target_period", -1, "target_period must lie in [0, 1e+09]"),
     ("learning_rate", 0, "learning_rate must lie in (0, 10]"),
     ("init_preactivation", 0.0, "init_preactivation must lie in (0, 100]"),

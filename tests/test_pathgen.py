@@ -1,4 +1,4 @@
-"""Random target paths from the pool's geometry, inside the paper's envelope (issue 13)."""
+"""Random target paths from the pool's geometry, inside the paper's envelope."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The designed re-acquisition behavior: active only while the target is lost (issue 13)."""
+"""The designed re-acquisition behavior: active only while the target is lost."""
 
 from __future__ import annotations
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from odin_mj.apps import mission_paths
-from odin_mj.apps.train import TrainConfig, run_trial
+from odin_mj.apps.train import run_trial
+from odin_mj.apps.trial import TrainConfig
 from odin_mj.learning.checkpoint import read_checkpoint
 from odin_mj.tasks.pathgen import generate_path
 

@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from odin_mj.apps.train import TrainConfig, run_trial
+from odin_mj.apps.train import run_trial
+from odin_mj.apps.trial import TrainConfig
 from odin_mj.cli import main
 
 

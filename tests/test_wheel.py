@@ -1,6 +1,6 @@
 """The wheel works: built from the checkout and installed (not editable) into a fresh venv, it
 carries the MJCF models, weights and paths, and runs the mission from a folder outside the
-checkout (issue 10, item 7).
+checkout.
 
 The default test gives the fresh venv the project venv's dependencies through a ``.pth`` file
 (plain path lines, so the checkout's editable finder there is never run) and installs the wheel

@@ -15,12 +15,13 @@ written as JSON).
 Every JSON file they write is compared with its timing fields dropped (wall times, real-time
 factors, memory; a Markdown table's wall-time caption), a weights file (``.ckpt``) member by
 member (its ``header.json`` as JSON, every array byte for byte), every other file byte for byte
-(the figures' PNGs aside). Listed format changes are not differences but are printed: a key that
-B has and A lacks (new fields, such as provenance), and a key of ``REMOVED_KEYS`` that A has and
-B lacks (fields a change deleted on purpose, e.g. learner switches). Prints one JSON object (the
-files that differ or are missing, and the format changes) and exits 1 if any file differs. A
-speed change that is meant to leave the numbers alone should pass this before its speed is
-measured (training/speed_ab.py).
+(the figures' PNGs aside); where each output came from (its "provenance" key and a Markdown
+table's provenance line) is not compared. Listed format changes are not differences but are
+printed: a key that B has and A lacks (new fields, such as provenance), and a key of
+``REMOVED_KEYS`` that A has and B lacks (fields a change deleted on purpose, e.g. learner
+switches). Prints one JSON object (the files that differ or are missing, and the format
+changes) and exits 1 if any file differs. A speed change that is meant to leave the numbers
+alone should pass this before its speed is measured (training/speed_ab.py).
 """
 
 from __future__ import annotations
@@ -53,16 +54,21 @@ BENCHMARK = "benchmark --seconds 100 --workers 1 --no-progress --out {out}"
 #: Seeded rollouts through the public front doors, run as ``python -c`` in each tree: every
 #: suite task (12 periods of seeded random actions from a seeded start) and every Gymnasium
 #: environment (two seeded resets, 6 periods of seeded random actions after each); JSON on
-#: stdout.
+#: stdout, an image observation as its SHA-256.
 ROLLOUTS = r"""
-import json, sys
+import hashlib, json, sys
 import numpy as np
 import gymnasium
 from odin_mj import suite
 import odin_mj.tasks.gymnasium_env  # noqa: F401 (registers the ids)
 
 def arr(x):
-    return np.asarray(x, dtype=float).ravel().tolist()
+    if isinstance(x, dict):  # a Dict observation
+        return {k: arr(v) for k, v in sorted(x.items())}
+    a = np.asarray(x)
+    if a.dtype == np.uint8:  # an image: its digest, not 57 600 numbers
+        return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
+    return a.astype(float).ravel().tolist()
 
 out = {}
 for domain, task in suite.ALL_TASKS:
@@ -119,6 +125,11 @@ REMOVED_KEYS: frozenset[str] = frozenset(
 )
 #: A table's wall-time caption (the benchmark's "N missions, W workers, wall time T s.").
 WALL_TIME = re.compile(rb"wall time [0-9.]+ s")
+#: Where an output came from (odin_mj.apps.provenance: the commit, the versions, the command):
+#: the top-level JSON key, skipped when both trees write it (a tree that adds it lists it as a
+#: format change), and a Markdown table's last line, dropped with the blank line before it.
+PROVENANCE_KEY = "provenance"
+PROVENANCE_FOOTER = re.compile(rb"\n\nProvenance: [^\n]*\n?\Z")
 
 
 def _without_timing(obj: object) -> object:
@@ -142,7 +153,7 @@ def _same_json(
     if isinstance(a, dict) and isinstance(b, dict):
         same = True
         for k in a.keys() | b.keys():
-            if k in TIMING_KEYS:
+            if k in TIMING_KEYS or (k == PROVENANCE_KEY and not where and k in a and k in b):
                 continue
             if k not in a:
                 changes["added"].add(f"{where}{k}")
@@ -186,7 +197,7 @@ def _same_file(
         return _same_json(json.loads(f.read_text()), json.loads(g.read_text()), "", changes, roots)
     a, b = f.read_bytes(), g.read_bytes()
     if f.suffix == ".md":
-        a, b = (WALL_TIME.sub(b"wall time <t> s", x) for x in (a, b))
+        a, b = (PROVENANCE_FOOTER.sub(b"\n", WALL_TIME.sub(b"wall time <t> s", x)) for x in (a, b))
     if f.suffix == ".ckpt" and a != b:
         ma, mb = _checkpoint_members(a), _checkpoint_members(b)
         if ma is None or mb is None or ma.keys() != mb.keys():

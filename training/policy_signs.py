@@ -12,7 +12,7 @@ and counts the states where the greedy action points the wrong way:
 
 A share of 0.5 on obstacle avoidance is a learner that pushes the same way whichever side the
 obstacle is on: it learnt one side only. Learnt in the mission, obstacle avoidance only acts
-near the faces the training paths bring ODIN to (docs/results.md, "Why trials lose the
+near the faces the training paths bring ODIN to (docs/history.md, "Why trials lose the
 target").
 
     python training/policy_signs.py odin_mj/weights runs/train-mission/trials/trial_*

@@ -16,8 +16,8 @@ import sys
 import numpy as np
 
 import odin_mj  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)
-from odin_mj.apps.train import TrainConfig, make_training_environment, run_episode
-from odin_mj.apps.trial import episode_rng
+from odin_mj.apps.train import make_training_environment, run_episode
+from odin_mj.apps.trial import TrainConfig, episode_rng
 from odin_mj.behavior.base import Behavior
 from odin_mj.behavior.behaviors import target_rewards
 from odin_mj.behavior.coordination import BehaviorResponse

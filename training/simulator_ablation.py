@@ -219,7 +219,7 @@ ROWS = [
 
 
 def _config(row: Row):
-    from odin_mj.apps.train import TrainConfig
+    from odin_mj.apps.trial import TrainConfig
 
     # The rows were defined when both switches were off unless a row turned them on.
     extra = {"own_velocity_input": False, "saturated_reset": False, **row.train}

@@ -11,9 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from odin_mj.sim.files import MAX_CONVERGENCE_BYTES, read_json
+
 
 def row(run: Path) -> str:
-    conv = json.loads((run / "convergence.json").read_text())
+    conv = read_json(run / "convergence.json", MAX_CONVERGENCE_BYTES, "convergence file")
     rewards = np.array([t["episode_rewards"] for t in conv["trials"]], dtype=float)
     cfg = conv["train_config"]
     name = cfg["learner"]
@@ -41,13 +43,18 @@ def main(argv: list[str] | None = None) -> None:
     missing = [str(run) for run in args.runs if not (run / "convergence.json").is_file()]
     if missing:
         parser.error(f"no convergence.json in {', '.join(missing)}")
+    try:  # every file read and its schema checked before the table starts
+        rows = [row(run) for run in args.runs]
+    except ValueError as exc:  # FileRejected: not a regular file, too large, not an object
+        parser.error(str(exc))
+    except (KeyError, TypeError, IndexError) as exc:  # an object of another schema
+        parser.error(f"not a convergence.json of `odin-mj train` ({type(exc).__name__}: {exc})")
     print(
         "| configuration | trials >= 900, e1..e10 | >= 900 from e5 | mean at last episode "
         "| wall time |"
     )
     print("|---|---|---|---|---|")
-    for run in args.runs:
-        print(row(run))
+    print("\n".join(rows))
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Isolates one learner in a mission evaluation: e.g. the x learner of a ``train mission`` trial
 (or of a ``train target-following --dof x`` trial) with every other learner from the shipped
-weights (docs/results.md, "Every behavior at once"):
+weights (docs/results/train-mission.md):
 
     python training/swap_learner.py --dof x --out runs/w-mission-x \\
         --source runs/train-mission/trials/trial_00/target_following.ckpt

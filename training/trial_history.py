@@ -1,6 +1,6 @@
 """Rerun one trial of a training run episode by episode, keeping its checkpoint after every
 episode, and print what its learners' networks look like at each: the data for diagnosing a
-trial that collapses (docs/results.md, "Table II's network").
+trial that collapses (docs/history.md, "Table II's network").
 
     python training/trial_history.py --run renders/learning/fig11-table2-recycle --trial 2 \
         --out runs/history-s0t2
@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from odin_mj.apps.train import TrainConfig, run_trial
+from odin_mj.apps.train import run_trial
+from odin_mj.apps.trial import TrainConfig
 from odin_mj.learning.checkpoint import read_checkpoint
 from odin_mj.learning.learner import NeuralQLearner
 

@@ -14,7 +14,9 @@ name), so the backends import nothing of the training:
   ``pip install 'odin-mj[ray]'``). Without an address it starts a private local Ray with
   ``workers`` CPUs and stops it at the end; with ``address`` (or ``RAY_ADDRESS``) it joins an
   existing cluster, whose nodes need odin-mj installed and the run's folder on a shared file
-  system (the trials write their checkpoints there).
+  system (the trials write their checkpoints there). The address is checked when the backend
+  is made (``check_ray_address``: auto, local, HOST:PORT or ray://HOST:PORT), and a cluster
+  that does not answer within ``RAY_CONNECT_TIMEOUT_S`` is a ConnectionError, not a wait.
 
 A backend is a context manager: ``RayBackend`` starts Ray at its first ``run`` and stops it (if
 it started it) on exit, so several runs (a sweep's cells) share one Ray start.
@@ -28,7 +30,9 @@ import dataclasses
 import logging
 import multiprocessing as mp
 import os
+import re
 import signal
+import socket
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -42,6 +46,12 @@ if TYPE_CHECKING:
 BACKENDS = ("local", "ray")
 #: What the missing extra's error says.
 RAY_INSTALL_HINT = "pip install 'odin-mj[ray]'"
+#: How long a Ray cluster may take to answer (its port, then ``ray.init``) before joining it
+#: is an error: Ray itself retries a silent or refusing address for minutes.
+RAY_CONNECT_TIMEOUT_S = 30.0
+#: The forms of a Ray address (--address, RAY_ADDRESS), as the errors name them.
+RAY_ADDRESS_FORMS = "auto, local, HOST:PORT or ray://HOST:PORT (PORT 1-65535)"
+_HOST_PORT = re.compile(r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})")
 
 
 class BackendUnavailable(ValueError):
@@ -78,6 +88,10 @@ class TrialBackend(abc.ABC):
         finishes. Closing the iterator early (an exception in the caller, Ctrl-C, SIGTERM as
         SystemExit) stops the jobs still running."""
 
+    def start(self, workers: int) -> None:  # noqa: B027 (a hook: the local pool starts per run)
+        """Start or join what the backend runs on (a Ray cluster), so that a cluster that
+        does not answer is an error before any progress is shown; ``run`` calls it too."""
+
     def close(self) -> None:  # noqa: B027 (a hook: the local pool holds nothing to release)
         """Release what the backend started (nothing for the local pool)."""
 
@@ -86,6 +100,12 @@ class TrialBackend(abc.ABC):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _parent_takes_interrupts() -> None:
+    # A terminal's Ctrl-C reaches the whole process group: the driver alone acts on it (it
+    # terminates the pool), so a worker prints no traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _worker(args: tuple[TrialJob, Any]) -> tuple[int, dict]:
@@ -111,7 +131,7 @@ class LocalPoolBackend(TrialBackend):
                     progress(queue.get())
 
             args = [(job, queue) for job in jobs]
-            with ctx.Pool(max(1, workers)) as pool:
+            with ctx.Pool(max(1, workers), initializer=_parent_takes_interrupts) as pool:
                 pending = pool.imap_unordered(_worker, args)
                 for _ in range(len(args)):
                     while True:
@@ -168,30 +188,111 @@ def _import_ray():  # noqa: ANN202
 
 
 @contextlib.contextmanager
-def _sigterm_through_ray() -> Iterator[None]:
+def _signals_through_ray() -> Iterator[None]:
     """Ray's blocking calls turn an exception that a signal handler raises in them into
-    SystemExit(1) (Ray 2.61: SIGTERM during ``ray.wait``), which would lose the training's
-    exit status 143. The signal is recorded on its way to the handler in force, and that
-    handler is called again to raise its own exception in place of Ray's."""
-    previous = signal.getsignal(signal.SIGTERM)
-    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+    SystemExit(1) or a bare KeyboardInterrupt (Ray 2.61: SIGTERM during ``ray.wait``), which
+    would lose the command's exit status (143, or 130 for Ctrl-C). The signal is recorded on
+    its way to the handler in force, and that handler is called again to raise its own
+    exception in place of Ray's."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
+    handlers = {
+        signum: handler
+        for signum in (signal.SIGTERM, signal.SIGINT)
+        if callable(handler := signal.getsignal(signum))
+    }
     caught: list[int] = []
 
-    def handler(signum: int, frame: Any) -> None:
+    def record(signum: int, frame: Any) -> None:
         caught.append(signum)
-        previous(signum, frame)
+        handlers[signum](signum, frame)
 
-    signal.signal(signal.SIGTERM, handler)
+    for signum in handlers:
+        signal.signal(signum, record)
     try:
         yield
-    except SystemExit:
-        if caught:
-            previous(caught[0], None)
+    except (SystemExit, KeyboardInterrupt):
+        if caught:  # Ray's SystemExit, or a bare KeyboardInterrupt for the handler's own
+            handlers[caught[0]](caught[0], None)
         raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+
+
+def check_ray_address(address: str | None, name: str) -> str | None:
+    """`address` (None or empty: none) if it is a Ray address, else ValueError naming `name`
+    (the option or variable it came from) and the forms allowed."""
+    if not address:
+        return None
+    rest = address.removeprefix("ray://")
+    match = _HOST_PORT.fullmatch(rest)
+    if address in ("auto", "local") or (match and 1 <= int(match["port"]) <= 65535):
+        return address
+    raise ValueError(f"{name}={address!r} is not a Ray address: use {RAY_ADDRESS_FORMS}")
+
+
+def _check_answers(address: str, timeout_s: float) -> None:
+    """ConnectionError unless the cluster at HOST:PORT (or ray://HOST:PORT) accepts a
+    connection within `timeout_s`: ray.init would retry a refusing or silent one for minutes."""
+    match = _HOST_PORT.fullmatch(address.removeprefix("ray://"))
+    if match is None:  # auto: Ray finds the local cluster itself, and says so if there is none
+        return
+    host, port = match["host"].strip("[]"), int(match["port"])
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except TimeoutError:
+        raise ConnectionError(
+            f"the Ray cluster at {address} did not answer within {timeout_s:g} s"
+        ) from None
+    except OSError as exc:
+        raise ConnectionError(
+            f"the Ray cluster at {address} does not answer: {exc.strerror or exc}"
+        ) from None
+
+
+class _DropMessage(logging.Filter):
+    """Drops the log records whose message starts with `prefix`."""
+
+    def __init__(self, prefix: str) -> None:
+        super().__init__()
+        self.prefix = prefix
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.prefix)
+
+
+def _init_within(ray: Any, timeout_s: float, **options: Any) -> None:
+    """``ray.init(**options)``, a ConnectionError if it has not returned within `timeout_s`
+    (Ray's own wait for a cluster's services has no limit one can set)."""
+    outcome: list[BaseException | None] = []
+
+    def connect() -> None:
+        try:
+            ray.init(**options)
+            outcome.append(None)
+        except BaseException as exc:  # noqa: BLE001 (raised again in the caller's thread)
+            outcome.append(exc)
+
+    # Off the main thread Ray installs no SIGTERM handler and warns so; this backend puts the
+    # command's own handler back anyway, so the warning would only be a second stderr line.
+    quiet = logging.getLogger("ray._private.worker")
+    not_main = _DropMessage("SIGTERM handler is not set")
+    quiet.addFilter(not_main)
+    thread = threading.Thread(target=connect, name="ray-init", daemon=True)
+    thread.start()
+    try:
+        thread.join(timeout_s)
+    finally:
+        quiet.removeFilter(not_main)
+    if not outcome:
+        raise ConnectionError(
+            f"the Ray cluster at {options.get('address')} did not finish connecting within "
+            f"{timeout_s:g} s"
+        )
+    if outcome[0] is not None:
+        raise outcome[0]
 
 
 class RayBackend(TrialBackend):
@@ -200,16 +301,22 @@ class RayBackend(TrialBackend):
 
     name = "ray"
 
-    def __init__(self, address: str | None = None) -> None:
+    def __init__(
+        self, address: str | None = None, connect_timeout_s: float = RAY_CONNECT_TIMEOUT_S
+    ) -> None:
         self._ray = _import_ray()  # at the door: a missing extra fails before any work
-        self.address = address
+        # And a malformed address, the option's or the environment's.
+        self.address = check_ray_address(address, "--address") or check_ray_address(
+            os.environ.get("RAY_ADDRESS"), "RAY_ADDRESS"
+        )
+        self.connect_timeout_s = connect_timeout_s
         self._started = False
 
-    def _ensure_started(self, workers: int) -> None:
+    def start(self, workers: int) -> None:
         ray = self._ray
         if ray.is_initialized():  # the caller's own Ray, or a previous run of this backend
             return
-        address = self.address or os.environ.get("RAY_ADDRESS") or None
+        address = self.address
         options: dict[str, Any] = {
             "include_dashboard": False,
             "logging_level": logging.WARNING,  # no "Started a local Ray instance" banners
@@ -220,7 +327,13 @@ class RayBackend(TrialBackend):
         # (exit status 143 and the pool's clean-up, as on the local backend).
         main = threading.current_thread() is threading.main_thread()
         previous = signal.getsignal(signal.SIGTERM) if main else None
-        ray.init(address=address, **options)
+        if address in (None, "local"):
+            # "local", not None: Ray given no address joins the last cluster `ray start` made
+            # on this machine (/tmp/ray/ray_current_cluster), even one that has since died.
+            ray.init(address="local", **options)
+        else:  # a cluster: one that does not answer is an error, not a wait without end
+            _check_answers(address, self.connect_timeout_s)
+            _init_within(ray, self.connect_timeout_s, address=address, **options)
         if main and previous is not None:
             signal.signal(signal.SIGTERM, previous)
         self._started = True
@@ -229,7 +342,7 @@ class RayBackend(TrialBackend):
         self, jobs: Sequence[TrialJob], workers: int, progress: Progress
     ) -> Iterator[tuple[int, dict]]:
         ray = self._ray
-        self._ensure_started(workers)
+        self.start(workers)
         task = ray.remote(num_cpus=1)(_ray_trial)
         counter = ray.remote(num_cpus=0)(_Counter).remote()
 
@@ -242,7 +355,7 @@ class RayBackend(TrialBackend):
         waiting = [dataclasses.replace(job, out=str(Path(job.out).resolve())) for job in jobs]
         running: dict[Any, TrialJob] = {}
         try:
-            with _sigterm_through_ray():
+            with _signals_through_ray():
                 while waiting or running:
                     while waiting and len(running) < max(1, workers):
                         job = waiting.pop(0)

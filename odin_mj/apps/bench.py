@@ -19,6 +19,7 @@ import numpy as np
 
 from odin_mj.apps import train as training
 from odin_mj.apps.mission import run_mission
+from odin_mj.apps.provenance import provenance
 from odin_mj.perception.pipeline import Perception
 from odin_mj.sim import names
 from odin_mj.sim.control import VehicleState
@@ -122,13 +123,15 @@ BENCHES: list[Callable[[], dict]] = [bench_physics, bench_controller, bench_came
 
 
 def run_all(quick: bool = False) -> dict:
-    """Run every registered measurement; `quick` shortens them (for smoke tests)."""
+    """Run every registered measurement, `quick` shortening them (for smoke tests); the
+    results carry where they came from ("provenance", odin_mj.apps.provenance)."""
     results: dict = {}
     for bench in BENCHES:
         if quick:
             results.update(bench(**_QUICK.get(bench.__name__, {})))
         else:
             results.update(bench())
+    results["provenance"] = provenance()
     return results
 
 

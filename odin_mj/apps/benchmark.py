@@ -7,6 +7,8 @@ Each (coordinator, path, seed) is one ``run_mission(..., out=None, video=False)`
 ``spawn`` process pool of ``--workers`` processes (default 2) behind a tqdm bar. Outputs in DIR:
 benchmark.md (the table), benchmark.json (every run's metrics, the summary, the settings, the
 wall time) and benchmark.png; the random paths' CSVs go to DIR/paths (``odin-mj paths``' files).
+One benchmark at a time holds DIR (``odin_mj.apps.runlock``); Ctrl-C or SIGTERM terminates the
+pool's workers at once (``run_parallel``) and writes no benchmark.json.
 
 ``--paths``: a comma-separated list of ``random:N`` (N paths of ``odin_mj.tasks.pathgen``, seed
 ``--path-seed``), shipped path names (``default``, ``holdout``, ...) and CSV files.
@@ -32,8 +34,10 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing as mp
 import os
+import signal
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +54,8 @@ from odin_mj.apps.outputs import (
     prepare_output_dir,
 )
 from odin_mj.apps.paths_cmd import random_paths
+from odin_mj.apps.provenance import footer, provenance
+from odin_mj.apps.runlock import run_lock
 from odin_mj.behavior.agent import WEIGHTS_DIR, load_agent
 from odin_mj.sim.params import BEHAVIOR_PERIOD_S
 from odin_mj.tasks.faults import Faults
@@ -95,6 +101,47 @@ def _init_worker() -> None:
     # One thread per process: the pool is the parallelism (2 cores shared by several users).
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    # A terminal's Ctrl-C reaches the whole process group: the parent alone acts on it (and
+    # terminates the workers), so a worker prints no traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A worker draws no progress bar, so tqdm's lock need not be a multiprocessing one: left
+    # as that, the semaphore it creates in the worker is reported leaked when the worker is
+    # terminated (a stray stderr line after an interrupted benchmark).
+    tqdm.set_lock(threading.RLock())
+
+
+def run_parallel(
+    work: Callable[[Any], dict[str, Any]],
+    jobs: Sequence[Any],
+    workers: int,
+    done: Callable[[], None],
+) -> list[dict[str, Any]]:
+    """``work(job)`` of every job in a spawn pool of `workers` processes; the results in the
+    order they finish, ``done()`` after each. A failed job ends them all. An exception here
+    (Ctrl-C, SIGTERM raised by the command line, a failed job) terminates the workers at once:
+    ``ProcessPoolExecutor`` can cancel only the jobs not yet started and would wait for the
+    missions in flight (minutes), so its worker processes (the children this pool started)
+    are terminated before it shuts down."""
+    ctx = mp.get_context("spawn")
+    before = set(mp.active_children())
+    runs: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
+        pending = {pool.submit(work, job) for job in jobs}
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    runs.append(future.result())
+                    done()
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            workers_started = set(mp.active_children()) - before
+            for process in workers_started:
+                process.terminate()
+            for process in workers_started:
+                process.join()
+            raise
+    return runs
 
 
 def run_job(job: BenchmarkJob) -> dict[str, Any]:
@@ -341,90 +388,81 @@ def run_benchmark(
     for spec in coordinators:
         load_agent(weights or WEIGHTS_DIR, spec)  # a bad spec or weights folder ends it now
     out = prepare_output_dir(out)
-    (out / "benchmark.json").unlink(missing_ok=True)  # present only for a finished benchmark
-    resolved = resolve_paths(paths, path_seed, out)
-    labels = [label for label, _ in resolved]
-    jobs = [
-        BenchmarkJob(
-            c,
-            label,
-            file,
-            seed,
-            float(seconds),
-            None if weights is None else str(weights),
-            target_lost,
-            config,
+    with run_lock(out):  # one live benchmark per folder (odin_mj.apps.runlock)
+        (out / "benchmark.json").unlink(missing_ok=True)  # present only for a finished benchmark
+        resolved = resolve_paths(paths, path_seed, out)
+        labels = [label for label, _ in resolved]
+        jobs = [
+            BenchmarkJob(
+                c,
+                label,
+                file,
+                seed,
+                float(seconds),
+                None if weights is None else str(weights),
+                target_lost,
+                config,
+            )
+            for c in coordinators
+            for label, file in resolved
+            for seed in range(seeds)
+        ]
+        wall0 = time.perf_counter()
+        runs: list[dict[str, Any]] = []
+        bar = tqdm(total=len(jobs), desc="benchmark", unit="mission", disable=not progress)
+        if workers == 1:
+            for job in jobs:
+                runs.append(run_job(job))
+                bar.update(1)
+        else:
+            runs = run_parallel(run_job, jobs, workers, lambda: bar.update(1))
+        bar.close()
+        wall = time.perf_counter() - wall0
+        order = {(j.coordinator, j.path_label, j.seed): i for i, j in enumerate(jobs)}
+        runs.sort(key=lambda r: order[(r["coordinator"], r["path"], r["seed"])])
+        summary = summarise(runs, coordinators)
+        result = {
+            "settings": {
+                "paths": list(paths),
+                "path_seed": path_seed,
+                "path_labels": labels,
+                "path_files": {label: file for label, file in resolved},
+                "seeds": seeds,
+                "seconds": seconds,
+                "workers": workers,
+                "coordinators": coordinators,
+                "weights": None if weights is None else str(weights),
+                "target_lost": None if target_lost is None else list(target_lost),
+                "mission_config": None if config is None else config.to_dict(),
+            },
+            "wall_time_s": wall,
+            "missions": len(jobs),
+            "summary": summary,
+            "runs": runs,
+            "provenance": provenance(),
+        }
+        set_name = (
+            " (tuning set)"
+            if path_seed == TUNING_PATH_SEED
+            else " (reporting set)"
+            if path_seed == REPORTING_PATH_SEED
+            else ""
         )
-        for c in coordinators
-        for label, file in resolved
-        for seed in range(seeds)
-    ]
-    wall0 = time.perf_counter()
-    runs: list[dict[str, Any]] = []
-    bar = tqdm(total=len(jobs), desc="benchmark", unit="mission", disable=not progress)
-    if workers == 1:
-        for job in jobs:
-            runs.append(run_job(job))
-            bar.update(1)
-    else:
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
-            pending = {pool.submit(run_job, job) for job in jobs}
-            try:
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        runs.append(future.result())  # a failed mission ends the benchmark
-                        bar.update(1)
-            except BaseException:
-                for future in pending:
-                    future.cancel()
-                raise
-    bar.close()
-    wall = time.perf_counter() - wall0
-    order = {(j.coordinator, j.path_label, j.seed): i for i, j in enumerate(jobs)}
-    runs.sort(key=lambda r: order[(r["coordinator"], r["path"], r["seed"])])
-    summary = summarise(runs, coordinators)
-    result = {
-        "settings": {
-            "paths": list(paths),
-            "path_seed": path_seed,
-            "path_labels": labels,
-            "path_files": {label: file for label, file in resolved},
-            "seeds": seeds,
-            "seconds": seconds,
-            "workers": workers,
-            "coordinators": coordinators,
-            "weights": None if weights is None else str(weights),
-            "target_lost": None if target_lost is None else list(target_lost),
-            "mission_config": None if config is None else config.to_dict(),
-        },
-        "wall_time_s": wall,
-        "missions": len(jobs),
-        "summary": summary,
-        "runs": runs,
-    }
-    set_name = (
-        " (tuning set)"
-        if path_seed == TUNING_PATH_SEED
-        else " (reporting set)"
-        if path_seed == REPORTING_PATH_SEED
-        else ""
-    )
-    text = (
-        f"# Benchmark: {len(labels)} paths x {seeds} seeds x {seconds:g} s, "
-        f"path seed {path_seed}{set_name}"
-        + (
-            ""
-            if target_lost is None
-            else f", camera blackout {target_lost[1]:g} s from t = {target_lost[0]:g} s"
+        text = (
+            f"# Benchmark: {len(labels)} paths x {seeds} seeds x {seconds:g} s, "
+            f"path seed {path_seed}{set_name}"
+            + (
+                ""
+                if target_lost is None
+                else f", camera blackout {target_lost[1]:g} s from t = {target_lost[0]:g} s"
+            )
+            + "\n\n"
+            f"{table_md(summary)}\n\n"
+            f"Visible fraction per path (mean over seeds):\n\n{per_path_md(summary, labels)}\n\n"
+            f"{len(jobs)} missions, {workers} workers, wall time {wall:.0f} s.\n"
+            f"\n{footer(result['provenance'])}\n"
         )
-        + "\n\n"
-        f"{table_md(summary)}\n\n"
-        f"Visible fraction per path (mean over seeds):\n\n{per_path_md(summary, labels)}\n\n"
-        f"{len(jobs)} missions, {workers} workers, wall time {wall:.0f} s.\n"
-    )
-    atomic_write_text(out / "benchmark.md", text)
-    plot_benchmark(runs, summary, labels, out / "benchmark.png")
-    atomic_write_json(out / "benchmark.json", result, indent=1)
-    return result
+        atomic_write_text(out / "benchmark.md", text)
+        plot_benchmark(runs, summary, labels, out / "benchmark.png")
+        atomic_write_json(out / "benchmark.json", result, indent=1)
+        return result

@@ -7,6 +7,8 @@ from tqdm import tqdm
 
 from odin_mj.apps.mission import load_agent, run_mission
 from odin_mj.apps.outputs import atomic_write_json, atomic_write_text, prepare_output_dir
+from odin_mj.apps.provenance import footer, provenance
+from odin_mj.apps.runlock import run_lock
 from odin_mj.behavior.coordination import COORDINATORS
 from odin_mj.tasks.faults import Faults
 from odin_mj.tasks.mission import load_path
@@ -59,47 +61,52 @@ def compare(
     load_path(target_path)
     load_agent(weights)
     out = prepare_output_dir(out)
-
-    runs: dict[str, list[dict]] = {name: [] for name in COORDINATORS}
-    jobs = [(name, seed) for name in COORDINATORS for seed in range(seeds)]
-    for name, seed in tqdm(jobs, desc="compare", unit="mission"):
-        metrics = run_mission(
-            seconds,
-            name,
-            seed,
-            target_path,
-            weights,
-            None,
-            False,
-            config,
-            progress=False,
-            faults=faults,
+    with run_lock(out):  # one live run per folder (odin_mj.apps.runlock)
+        runs: dict[str, list[dict]] = {name: [] for name in COORDINATORS}
+        jobs = [(name, seed) for name in COORDINATORS for seed in range(seeds)]
+        for name, seed in tqdm(jobs, desc="compare", unit="mission"):
+            metrics = run_mission(
+                seconds,
+                name,
+                seed,
+                target_path,
+                weights,
+                None,
+                False,
+                config,
+                progress=False,
+                faults=faults,
+            )
+            runs[name].append(_flat(metrics))
+        summary = {
+            name: {k: _mean_std([r[k] for r in rs]) for k in _KEYS} for name, rs in runs.items()
+        }
+        origin = provenance()
+        atomic_write_json(
+            out / "compare.json",
+            {
+                "seconds": seconds,
+                "seeds": seeds,
+                "target_path": target_path,
+                "runs": runs,
+                "summary": summary,
+                "provenance": origin,
+            },
+            indent=1,
         )
-        runs[name].append(_flat(metrics))
-    summary = {name: {k: _mean_std([r[k] for r in rs]) for k in _KEYS} for name, rs in runs.items()}
-    atomic_write_json(
-        out / "compare.json",
-        {
-            "seconds": seconds,
-            "seeds": seeds,
-            "target_path": target_path,
-            "runs": runs,
-            "summary": summary,
-        },
-        indent=1,
-    )
-    lines = ["| metric | " + " | ".join(runs) + " |", "|---" * (len(runs) + 1) + "|"]
-    for k in _KEYS:
-        cells = [
-            "n/a"
-            if summary[n][k]["mean"] is None
-            else f"{summary[n][k]['mean']:.3g} ± {summary[n][k]['std']:.2g}"
-            for n in runs
-        ]
-        lines.append(f"| {k} | " + " | ".join(cells) + " |")
-    table = "\n".join(lines)
-    atomic_write_text(
-        out / "compare.md",
-        f"# Coordinators, {seeds} seeds x {seconds:.0f} s, path {target_path}\n\n{table}\n",
-    )
+        lines = ["| metric | " + " | ".join(runs) + " |", "|---" * (len(runs) + 1) + "|"]
+        for k in _KEYS:
+            cells = [
+                "n/a"
+                if summary[n][k]["mean"] is None
+                else f"{summary[n][k]['mean']:.3g} ± {summary[n][k]['std']:.2g}"
+                for n in runs
+            ]
+            lines.append(f"| {k} | " + " | ".join(cells) + " |")
+        table = "\n".join(lines)
+        atomic_write_text(
+            out / "compare.md",
+            f"# Coordinators, {seeds} seeds x {seconds:.0f} s, path {target_path}\n\n{table}\n"
+            f"\n{footer(origin)}\n",
+        )
     return table

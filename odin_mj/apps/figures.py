@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from odin_mj.apps.outputs import atomic_savefig, atomic_write_json, prepare_output_dir
-from odin_mj.apps.train import DOFS, TRAINABLE
+from odin_mj.apps.trial import DOFS, TRAINABLE
 from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
+from odin_mj.sim.files import MAX_CONVERGENCE_BYTES, MAX_TRACE_BYTES, read_json
 
 
 def _plt():
@@ -205,15 +205,14 @@ def learning_figures(run: str | Path, out: str | Path) -> dict:
     return result
 
 
-def _read_json(path: Path, what: str):  # noqa: ANN202
-    if not path.is_file():
-        raise FileNotFoundError(f"no {what} {path}")
+def _read_json(path: Path, what: str, kind: str, max_bytes: int) -> dict:
+    """A run's JSON file ``kind`` (a regular file of at most ``max_bytes`` holding a JSON
+    object, ``odin_mj.sim.files.read_json``): FileNotFoundError "no {what} {path}" where
+    there is none, FileRejected (a ValueError) naming the fault otherwise."""
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: not a JSON text file") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON, truncated or corrupt ({exc})") from None
+        return read_json(path, max_bytes, kind)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no {what} {path}") from None
 
 
 def read_convergence(run: str | Path) -> dict:
@@ -224,14 +223,22 @@ def read_convergence(run: str | Path) -> dict:
     if not run.is_dir():
         raise FileNotFoundError(f"training run folder not found: {run}")
     path = run / "convergence.json"
-    conv = _read_json(path, "convergence.json (not a training run, or no trial finished yet):")
+    conv = _read_json(
+        path,
+        "convergence.json (not a training run, or no trial finished yet):",
+        "convergence file of `odin-mj train`",
+        MAX_CONVERGENCE_BYTES,
+    )
     bad = f"{path}: not a convergence file of `odin-mj train`"
-    if not isinstance(conv, dict):
-        raise ValueError(f"{bad} (a JSON {type(conv).__name__}, not an object)")
     for key in ("behavior", "dof", "config", "trials"):
         if key not in conv:
             raise ValueError(f"{bad} (no {key!r})")
-    if conv["behavior"] not in TRAINABLE or conv["dof"] not in DOFS:
+    names = (conv["behavior"], conv["dof"])
+    if (
+        not all(isinstance(n, str) for n in names)
+        or names[0] not in TRAINABLE
+        or names[1] not in DOFS
+    ):
         raise ValueError(f"{bad} (behavior {conv['behavior']!r}, dof {conv['dof']!r})")
     config, trials = conv["config"], conv["trials"]
     if not isinstance(config, dict) or not isinstance(config.get("learner"), str):
@@ -264,8 +271,8 @@ def read_convergence(run: str | Path) -> dict:
 
 def read_trace(path: Path) -> dict:
     """A training trace (trials/trace_00_epNN.json), checked: rows of 5 finite numbers."""
-    data = _read_json(Path(path), "training trace")
-    rows = data.get("rows") if isinstance(data, dict) else None
+    data = _read_json(Path(path), "training trace", "training trace", MAX_TRACE_BYTES)
+    rows = data.get("rows")
     try:
         ok = rows is not None and len(rows) > 0 and np.isfinite(np.array(rows, float)).all()
         ok = ok and np.array(rows, float).shape[1:] == (5,)

@@ -2,12 +2,16 @@
 
 Outputs in DIR: metrics.json, log.json (the per-period signals), fig12_errors.png,
 fig13_paths3d.png, fig14_top.png, fig15_lateral.png and mission.mp4 (chase view, onboard camera
-with the detector's blob, activations overlaid).
+with the detector's blob, activations overlaid); metrics.json says where it came from
+("provenance": the commit, the versions, the command). With `rerun`, a Rerun recording of the
+whole mission on one timeline (odin_mj.apps.rerun_log).
 """
 
 from __future__ import annotations
 
+import os
 import time
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,11 +21,15 @@ from tqdm import tqdm
 
 from odin_mj.apps.missionlog import MissionLog
 from odin_mj.apps.outputs import atomic_open, atomic_savefig, atomic_write_json, prepare_output_dir
+from odin_mj.apps.provenance import provenance
+from odin_mj.apps.rerun_log import RerunLog
+from odin_mj.apps.runlock import run_lock
 from odin_mj.behavior.agent import WEIGHTS_DIR, load_agent
 from odin_mj.behavior.behaviors import ObstacleAvoidanceBehavior, TargetFollowingBehavior
 from odin_mj.perception.camera import DESIRED_TARGET_POSITION_BODY
 from odin_mj.perception.sonar import SAFE_DISTANCE_M
-from odin_mj.sim import names
+from odin_mj.sim import limits, names
+from odin_mj.sim.limits import WrongType, check_bool, check_float, check_int, check_pair
 from odin_mj.sim.params import HULL_RADIUS
 from odin_mj.sim.pool import POOL_INTERIOR_BOUNDS
 from odin_mj.sim.render import CameraRenderer, Mp4Writer, inset, put_text
@@ -49,11 +57,29 @@ def run_mission(
     video_size: tuple[int, int] = (640, 360),
     progress: bool = True,
     faults: Faults | None = None,
+    rerun: str | Path | None = None,
 ) -> dict:
     """Run the mission and (if `out`) write its outputs; return the metrics. `faults` are
-    added to `config` (``MissionConfig.with_faults``; the metrics' config records them)."""
-    if not np.isfinite(seconds) or seconds <= 0:
-        raise ValueError(f"seconds must be positive, got {seconds}")
+    added to `config` (``MissionConfig.with_faults``; the metrics' config records them).
+    `rerun`: a .rrd file to record the mission into (odin_mj.apps.rerun_log; rerun-sdk, the
+    ``viz`` extra)."""
+    # Every argument checked before any work (odin_mj.sim.limits: TypeError for a wrong type,
+    # ValueError for a bad value); the values themselves are used as given.
+    check_float("seconds", seconds, 0.0, limits.MISSION_SECONDS, low_open=True)
+    check_int("seed", seed, 0)
+    check_pair("video_size", video_size, 1, limits.VIDEO_PIXELS)
+    for name, value in (("video", video), ("learn", learn), ("progress", progress)):
+        check_bool(name, value)
+    for name, value, kinds in (
+        ("coordinator", coordinator, str),
+        ("target_path", target_path, (str, os.PathLike)),
+        ("weights", weights, (str, os.PathLike)),
+        ("out", out, (str, os.PathLike, type(None))),
+    ):
+        if not isinstance(value, kinds):
+            raise WrongType(f"{name} must be a str or a path, got {type(value).__name__}")
+    if config is not None and not isinstance(config, MissionConfig):
+        raise WrongType(f"config must be a MissionConfig, got {type(config).__name__}")
     agent = load_agent(weights, coordinator)
     config = (config or MissionConfig()).with_faults(faults)
     # The behaviors see the target speed as they learnt it.
@@ -76,62 +102,75 @@ def run_mission(
     # file past a simulated day), the frames streamed to the encoder as they are rendered.
     log = MissionLog()
     video = video and out is not None  # frames nobody writes are not rendered
-    if out is not None:
-        # Before the long work: a folder that cannot be written ends the run now. An old
-        # metrics.json goes first: one is written only when a run has finished (see below).
-        out = prepare_output_dir(out)
-        (out / "metrics.json").unlink(missing_ok=True)
-    if video:
-        chase = CameraRenderer(physics, names.CHASE_CAMERA, *video_size)
-        mp4 = Mp4Writer(out / "mission.mp4", fps=8.0)  # removes its partial file on failure
-    wall0 = time.perf_counter()
-    min_clearance = np.inf
-    bar = tqdm(total=n, desc=f"mission {coordinator}", unit="s", disable=not progress, leave=False)
-
-    def record(period: Period) -> None:
-        nonlocal min_clearance
-        new, command = period.new, period.command
-        clearance = physics.hull_clearance_m()
-        min_clearance = min(min_clearance, clearance)
-        truth = physics.target_position_body() - DESIRED_TARGET_POSITION_BODY
-        log["t"].append(float(physics.data.time))
-        log["vehicle"].append(physics.position_world().tolist())
-        log["target"].append(physics.target_position_world().tolist())
-        log["error"].append(truth.tolist())
-        log["visible"].append(bool(new.target.visible))
-        log["reward"].append(target_rewards(new).tolist())
-        log["obstacle_activation"].append(float(new.obstacle.activation))
-        log["obstacle_centre"].append(new.obstacle.centre.tolist())
-        log["command"].append(command.tolist())
-        log["clearance"].append(clearance)
-        log["desired_clearance"].append(desired_clearance_m(physics))
+    with ExitStack() as held:
+        if out is not None:
+            # Before the long work: a folder that cannot be written, or one a live run holds,
+            # ends the run now. An old metrics.json goes first: one is written only when a run
+            # has finished (see below).
+            out = prepare_output_dir(out)
+            held.enter_context(run_lock(out))
+            (out / "metrics.json").unlink(missing_ok=True)
         if video:
-            mp4.add(_video_frame(chase.render(), new, period.decision, physics))
-        bar.update(1)
+            chase = CameraRenderer(physics, names.CHASE_CAMERA, *video_size)
+            mp4 = Mp4Writer(out / "mission.mp4", fps=8.0)  # removes its partial file on failure
+        recording = None if rerun is None else RerunLog(rerun, physics)  # the same on failure
+        wall0 = time.perf_counter()
+        min_clearance = np.inf
+        bar = tqdm(
+            total=n, desc=f"mission {coordinator}", unit="s", disable=not progress, leave=False
+        )
 
-    # The one loop (odin_mj.tasks.episode): command (v x a, BehaviorAgent.command) -> velocity
-    # controller -> MuJoCo -> sensing; learning only with `learn`.
-    run_periods(env, agent, n, learn=learn, on_period=record)
-    bar.close()
-    wall = time.perf_counter() - wall0
-    signals = log.arrays()
-    metrics = mission_metrics(
-        signals, coordinator, seconds, physics.vehicle.contact_events, min_clearance
-    )
-    metrics.update(wall_time_s=wall, seed=seed, target_path=target_path, config=config.to_dict())
-    if out is not None:
-        # Every file atomically, metrics.json last: its presence means a finished run.
-        with atomic_open(out / "log.json") as fh:
-            log.write_json(fh)
-        plot_mission(signals, out)
+        def record(period: Period) -> None:
+            nonlocal min_clearance
+            new, command = period.new, period.command
+            clearance = physics.hull_clearance_m()
+            min_clearance = min(min_clearance, clearance)
+            truth = physics.target_position_body() - DESIRED_TARGET_POSITION_BODY
+            log["t"].append(float(physics.data.time))
+            log["vehicle"].append(physics.position_world().tolist())
+            log["target"].append(physics.target_position_world().tolist())
+            log["error"].append(truth.tolist())
+            log["visible"].append(bool(new.target.visible))
+            log["reward"].append(target_rewards(new).tolist())
+            log["obstacle_activation"].append(float(new.obstacle.activation))
+            log["obstacle_centre"].append(new.obstacle.centre.tolist())
+            log["command"].append(command.tolist())
+            log["clearance"].append(clearance)
+            log["desired_clearance"].append(desired_clearance_m(physics))
+            if video:
+                mp4.add(_video_frame(chase.render(), new, period.decision, physics))
+            if recording is not None:
+                recording.record(period, physics)
+            bar.update(1)
+
+        # The one loop (odin_mj.tasks.episode): command (v x a, BehaviorAgent.command) -> velocity
+        # controller -> MuJoCo -> sensing; learning only with `learn`.
+        run_periods(env, agent, n, learn=learn, on_period=record)
+        bar.close()
+        wall = time.perf_counter() - wall0
+        if recording is not None:
+            recording.close()
+        signals = log.arrays()
+        metrics = mission_metrics(
+            signals, coordinator, seconds, physics.vehicle.contact_events, min_clearance
+        )
+        metrics.update(
+            wall_time_s=wall, seed=seed, target_path=target_path, config=config.to_dict()
+        )
+        metrics["provenance"] = provenance(seed=seed)
+        if out is not None:
+            # Every file atomically, metrics.json last: its presence means a finished run.
+            with atomic_open(out / "log.json") as fh:
+                log.write_json(fh)
+            plot_mission(signals, out)
+            if video:
+                mp4.close()
+            atomic_write_json(out / "metrics.json", metrics, indent=1)
+        log.close()
         if video:
-            mp4.close()
-        atomic_write_json(out / "metrics.json", metrics, indent=1)
-    log.close()
-    if video:
-        chase.close()
-    env.task.close()
-    return metrics
+            chase.close()
+        env.task.close()
+        return metrics
 
 
 def cruise_start_time(path, rng: np.random.Generator) -> float:  # noqa: ANN001
@@ -235,7 +274,10 @@ def plot_mission(log: dict, out: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
+    # Where each path starts and ends, from the whole log (the lines below may be thinned).
+    ends = {k: (np.asarray(log[k][0]), np.asarray(log[k][-1])) for k in ("target", "vehicle")}
     # Matplotlib keeps every point it draws: past MAX_PLOT_POINTS periods (27 simulated hours)
     # each line takes every k-th period. Shorter runs are drawn whole.
     step = max(1, -(-len(log["t"]) // MAX_PLOT_POINTS))
@@ -245,11 +287,18 @@ def plot_mission(log: dict, out: Path) -> None:
     rew = np.array(log["reward"])
     fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
     for i, k in enumerate("xyz"):
-        axes[i].plot(t, err[:, i], label=f"error {k}")
-        axes[i].plot(t, rew[:, i], lw=0.6, alpha=0.7, label=f"reward {k}")
-        axes[i].set_ylabel(f"{k} [m]")
-        axes[i].legend(loc="upper right")
+        # The error in metres on the left axis, the critic's reward (Table II: -1, 0 or +1, no
+        # unit) on its own right axis, the same scale in every panel: two quantities, two axes.
+        lines = axes[i].plot(t, err[:, i], "C0", label=f"error {k}")
+        axes[i].set_ylabel(f"error {k} [m]")
         axes[i].grid(alpha=0.3)
+        twin = axes[i].twinx()
+        lines += twin.plot(t, rew[:, i], "C1", lw=0.6, alpha=0.7, label=f"reward {k}")
+        twin.set_ylim(-1.15, 1.15)
+        twin.set_yticks([-1, 0, 1])
+        twin.set_ylabel(f"reward {k}", color="C1")
+        twin.tick_params(axis="y", colors="C1")
+        axes[i].legend(handles=lines, loc="upper right", framealpha=0.9)
     axes[3].plot(t, log["obstacle_activation"], "C3")
     axes[3].set_ylabel("obstacle act.")
     axes[3].set_xlabel("time [s]")
@@ -260,10 +309,24 @@ def plot_mission(log: dict, out: Path) -> None:
     plt.close(fig)
 
     veh, tgt = np.array(log["vehicle"]), np.array(log["target"])
+    colours = {"target": "C3", "vehicle": "C0"}
+    # One legend entry each for the start and end markers, drawn on both paths.
+    markers = [
+        Line2D([], [], color="k", marker="o", ls="none", mfc="none", label="start"),
+        Line2D([], [], color="k", marker="X", ls="none", label="end"),
+    ]
+
+    def mark_ends(ax, axes_idx) -> None:  # noqa: ANN001
+        for name, (first, last) in ends.items():
+            c = colours[name]
+            ax.plot(*first[axes_idx, None], "o", color=c, mfc="none", ms=9, mew=2, zorder=5)
+            ax.plot(*last[axes_idx, None], "X", color=c, ms=9, zorder=5)
+
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
-    ax.plot(*tgt.T, "C3", label="target")
-    ax.plot(*veh.T, "C0", label="ODIN")
+    ax.plot(*tgt.T, colours["target"], label="target")
+    ax.plot(*veh.T, colours["vehicle"], label="ODIN")
+    mark_ends(ax, [0, 1, 2])
     x_lims, y_lims, z_lims = POOL_INTERIOR_BOUNDS
     ax.set_xlim(*x_lims)
     ax.set_ylim(*y_lims)
@@ -271,7 +334,7 @@ def plot_mission(log: dict, out: Path) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend()
+    ax.legend(handles=[*ax.get_legend_handles_labels()[0], *markers], loc="upper left")
     ax.set_title("Fig. 13: target and ODIN paths")
     atomic_savefig(fig, out / "fig13_paths3d.png", dpi=90)
     plt.close(fig)
@@ -281,8 +344,9 @@ def plot_mission(log: dict, out: Path) -> None:
         ("fig15_lateral.png", (1, 2), (y_lims, z_lims), "Fig. 15: lateral view"),
     ):
         fig, ax = plt.subplots(figsize=(6, 6))
-        ax.plot(tgt[:, i], tgt[:, j], "C3", label="target")
-        ax.plot(veh[:, i], veh[:, j], "C0", label="ODIN")
+        ax.plot(tgt[:, i], tgt[:, j], colours["target"], label="target")
+        ax.plot(veh[:, i], veh[:, j], colours["vehicle"], label="ODIN")
+        mark_ends(ax, [i, j])
         ax.add_patch(
             plt.Rectangle(
                 (lims[0][0], lims[1][0]),
@@ -299,6 +363,8 @@ def plot_mission(log: dict, out: Path) -> None:
         ax.set_xlabel("xyz"[i] + " [m]")
         ax.set_ylabel("xyz"[j] + " [m]")
         ax.set_title(title + " (pool walls in black)")
-        ax.legend()
-        atomic_savefig(fig, out / name, dpi=90)
+        # Right of the axes: inside, it would cover the paths wherever it went.
+        handles = [*ax.get_legend_handles_labels()[0], *markers]
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+        atomic_savefig(fig, out / name, dpi=90, bbox_inches="tight")
         plt.close(fig)

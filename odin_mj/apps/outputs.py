@@ -21,11 +21,22 @@ from typing import IO, Any
 def prepare_output_dir(path: str | os.PathLike) -> Path:
     """Create `path` (and its parents) if needed and check that files can be written there.
 
+    The current folder itself (``--out ''`` or ``--out .``) is refused: a command's outputs
+    would be strewn among whatever is there, and another run into it would mix with them.
+
     Raises:
+        ValueError: `path` is empty or the current folder.
         OSError: the folder cannot be created (e.g. a path under a regular file, or in a
             read-only place) or is not writable; the message names the folder.
     """
+    if not str(path):
+        raise ValueError("the output folder is empty: name a folder (e.g. --out runs/NAME)")
     path = Path(path)
+    if path.resolve() == Path.cwd().resolve():
+        raise ValueError(
+            f"the output folder {str(path)!r} is the current folder: name a folder of its own "
+            "(e.g. --out runs/NAME)"
+        )
     if path.exists() and not path.is_dir():
         raise NotADirectoryError(f"output folder {path} exists and is not a folder")
     try:

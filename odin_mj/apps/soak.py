@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
+from odin_mj.apps.provenance import provenance
 from odin_mj.perception.pipeline import Perception
 from odin_mj.perception.sonar import obstacle_state
 from odin_mj.sim.control import checked_setpoint
@@ -254,4 +255,5 @@ def run_soak(
         "rss_end_mb": _rss_mb(),
     }
     report["ok"] = report["nan_count"] == 0 and report["mujoco_warnings"] == 0
+    report["provenance"] = provenance(seed=seed)
     return report

@@ -37,18 +37,22 @@ from typing import Any
 import numpy as np
 
 from odin_mj.apps.backends import TrialBackend, make_backend
-from odin_mj.apps.outputs import atomic_write_json, atomic_write_text
+from odin_mj.apps.outputs import atomic_write_json, atomic_write_text, prepare_output_dir
+from odin_mj.apps.provenance import footer, provenance
+from odin_mj.apps.runlock import run_lock
 from odin_mj.apps.train import train
 from odin_mj.apps.trial import TrainConfig, resume_conflict
 from odin_mj.learning.config import NQLConfig
 from odin_mj.perception.tracker import TrackerConfig
 from odin_mj.sim.control import ControllerConfig
+from odin_mj.sim.files import MAX_CONVERGENCE_BYTES, FileRejected, read_json
 
 #: Fig. 11's threshold of a learnt episode (accumulated reward over 1000 periods).
 THRESHOLD = 900.0
 #: Episodes from this one on (1-based) make the "from e5" columns.
 FROM_EPISODE = 5
-#: A sanity bound on the grid's size (each cell is a training run).
+#: The grid's cap: each cell is a whole training run (Fig. 11's is 13 trials x 10 000 periods,
+#: about 8 minutes on 2 cores), so 1000 cells are days of work.
 MAX_CELLS = 1000
 #: Option -> (TrainConfig field it fills, prefix of its settings in names and columns).
 GROUPS = {
@@ -178,7 +182,10 @@ def plan_sweep(
                 axes.append(Axis(group, name, tuple(values)))
     count = math.prod(len(a.values) for a in axes)
     if count > MAX_CELLS:
-        raise ValueError(f"the grid has {count} cells; at most {MAX_CELLS}")
+        raise ValueError(
+            f"the grid has {count} cells, above the cap of {MAX_CELLS} (each cell is a whole "
+            "training run: split the sweep)"
+        )
     cells = []
     names: set[str] = set()
     for point in itertools.product(*(a.values for a in axes)):
@@ -206,10 +213,19 @@ def plan_sweep(
 
 
 def _read_conv(path: Path) -> dict | None:
+    """A cell's convergence.json, None where there is none yet; ``FileRejected`` (a
+    ValueError) for one that is not a regular file of at most ``MAX_CONVERGENCE_BYTES`` holding
+    a JSON object, or whose trials are not objects with a list of episode rewards."""
     try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+        conv = read_json(path, MAX_CONVERGENCE_BYTES, "convergence file")
+    except FileNotFoundError:
         return None
+    trials = conv.get("trials", [])
+    if not isinstance(trials, list) or not all(
+        isinstance(t, dict) and isinstance(t.get("episode_rewards"), list) for t in trials
+    ):
+        raise FileRejected(f"{path}: not a convergence file ('trials' of episode rewards)")
+    return conv
 
 
 def _finished_run(cell: Cell, folder: Path) -> dict | None:
@@ -259,6 +275,7 @@ def _payload(plan: SweepPlan, runs: dict[str, dict], wall_time_s: float) -> dict
         "complete": all(c["finished"] for c in cells),
         "wall_time_s": wall_time_s,
         "cells": cells,
+        "provenance": provenance(seed=plan.base.seed),
     }
 
 
@@ -314,7 +331,7 @@ def table(payload: dict[str, Any]) -> str:
             f"| {c['name']} | {values}{counts} | {from_e5} | {mean_late} | "
             f"{c['mean_last_episode']:.0f} | {c['wall_time_s']:.0f} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join([*lines, "", footer(payload["provenance"])]) + "\n"
 
 
 def run_sweep(
@@ -330,27 +347,27 @@ def run_sweep(
     all the cells."""
     owned = make_backend(backend, address) if isinstance(backend, str) else None
     runner = owned if owned is not None else backend
-    out = Path(out)
+    out = prepare_output_dir(out)
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
-    # A folder holding another configuration's run would stop the sweep half-way: check now.
-    for cell in plan.cells:
-        conflict = resume_conflict(out / cell.name, cell.cfg)
-        if conflict:
-            raise ValueError(
-                f"{out / cell.name} holds a run with another configuration ({conflict}); "
-                "choose a new --out"
-            )
-    out.mkdir(parents=True, exist_ok=True)
-    runs: dict[str, dict] = {}
-    t0 = time.perf_counter()
+    # One live sweep per folder (odin_mj.apps.runlock); each cell's train locks its own.
+    with run_lock(out), owned if owned is not None else contextlib.nullcontext():
+        # A folder holding another configuration's run would stop the sweep half-way: check now.
+        for cell in plan.cells:
+            conflict = resume_conflict(out / cell.name, cell.cfg)
+            if conflict:
+                raise ValueError(
+                    f"{out / cell.name} holds a run with another configuration ({conflict}); "
+                    "choose a new --out"
+                )
+        runs: dict[str, dict] = {}
+        t0 = time.perf_counter()
 
-    def write() -> dict[str, Any]:
-        payload = _payload(plan, runs, time.perf_counter() - t0)
-        atomic_write_json(out / "sweep.json", payload)
-        atomic_write_text(out / "sweep.md", table(payload))
-        return payload
+        def write() -> dict[str, Any]:
+            payload = _payload(plan, runs, time.perf_counter() - t0)
+            atomic_write_json(out / "sweep.json", payload)
+            atomic_write_text(out / "sweep.md", table(payload))
+            return payload
 
-    with owned if owned is not None else contextlib.nullcontext():
         for k, cell in enumerate(plan.cells, 1):
             folder = out / cell.name
             conv = _finished_run(cell, folder)
@@ -361,4 +378,4 @@ def run_sweep(
                 conv = train(cell.cfg, folder, workers, runner)
             runs[cell.name] = conv
             write()
-    return write()
+        return write()

@@ -7,7 +7,10 @@ checkpoint (weights, optimiser, replay database, RNG and the rewards so far), so
 run resumes from its last finished episode and finished trials are never redone. A run and
 each trial checkpoint carry their spec file (spec.json, ``trial_KK.spec.json``: the trial spec
 ``TrainConfig`` of odin_mj.apps.trial and its fingerprint), and a resume of another
-configuration is refused with the fields that differ.
+configuration is refused with the fields that differ (the trial checkpoints' own spec files
+too, so a run killed before it wrote its run files is still known). A live run holds its
+folder's lock (odin_mj.apps.runlock): a second run into the same folder is refused, naming the
+live one's PID.
 
 Choices where the paper is silent (also in the note of the run's convergence.json):
 - Every episode starts from the neutral keyframe with the vehicle 5 m behind the target, at a
@@ -40,14 +43,14 @@ import numpy as np
 from tqdm import tqdm
 
 from odin_mj.apps.backends import LocalPoolBackend, TrialBackend, TrialJob, make_backend
-from odin_mj.apps.outputs import atomic_write_json
+from odin_mj.apps.outputs import atomic_write_json, prepare_output_dir
+from odin_mj.apps.provenance import provenance
+from odin_mj.apps.runlock import run_lock
 from odin_mj.apps.train_mission import run_mission_trial
 from odin_mj.apps.trial import (
     DOFS,
-    LEARNERS,
     MISSION,
     SPEC_FILE,
-    TRAINABLE,
     TrainConfig,
     episode_rng,
     make_training_config,
@@ -64,12 +67,6 @@ from odin_mj.tasks.episode import make_environment, run_periods
 from odin_mj.tasks.paths import training_path
 
 __all__ = [
-    # The trial spec's names, which the command line takes from here (odin_mj.apps.trial).
-    "DOFS",
-    "LEARNERS",
-    "TRAINABLE",
-    "TrainConfig",
-    # The training's own.
     "make_training_environment",
     "run_episode",
     "run_trial",
@@ -200,26 +197,31 @@ def _run_pool(
     ``run_trial``; finished trials are written to `conv_path` as they end."""
     backend = backend if backend is not None else LocalPoolBackend()
     jobs = [TrialJob(cfg, k, str(out), run_trial) for k in range(cfg.trials)]
+    backend.start(workers)  # a Ray cluster that does not answer ends the run before the bar
     bar = tqdm(
         total=cfg.trials * cfg.episodes, desc=f"train {cfg.behavior} {cfg.dof}", unit="episode"
     )
-    # closing: an exception here (not in the backend's wait) still stops its workers at once.
-    with contextlib.closing(backend.run(jobs, workers, bar.update)) as finished_trials:
+    # closing: an exception here (not in the backend's wait) still stops its workers at once;
+    # the bar ends before the command line's last word, however the run ends.
+    with bar, contextlib.closing(backend.run(jobs, workers, bar.update)) as finished_trials:
         for trial, res in finished_trials:
             result["trials"][trial] = res
             finished = [t for t in result["trials"] if t is not None]
             atomic_write_json(
                 conv_path, {**result, "trials": finished, "wall_time_s": time.perf_counter() - t0}
             )
-    bar.close()
 
 
 @contextlib.contextmanager
 def _terminate_as_exit():
     """SIGTERM (``kill``, a batch scheduler) as SystemExit, so the pool's context managers stop
     the worker processes instead of leaving them running as orphans. Finished episodes are
-    already checkpointed: rerunning the command resumes."""
-    if threading.current_thread() is not threading.main_thread():
+    already checkpointed: rerunning the command resumes. A handler already in force (the
+    command line's, which ends the command with one line and status 143) is kept."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+    ):
         yield
         return
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
@@ -242,36 +244,39 @@ def train(
     an existing cluster, default RAY_ADDRESS or a private local Ray), or a TrialBackend
     already made (a sweep's, shared by its cells; the caller closes it). The same seeds give
     the same convergence.json on every backend. A folder holding a run of another spec is
-    refused (ValueError naming the fields that differ); spec.json is written before any trial."""
+    refused (ValueError naming the fields that differ), and so is a folder another live run
+    holds (``runlock.FolderInUse``); spec.json is written before any trial."""
     # Made before any work: a missing Ray ends the run here, with nothing written.
     owned = make_backend(backend, address) if isinstance(backend, str) else None
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    conv_path = out / "convergence.json"
-    conflict = resume_conflict(out, cfg)
-    if conflict:
-        raise ValueError(
-            f"{out} holds a run with another configuration ({conflict}; only --trials and "
-            "--episodes may grow on resume); choose a new --out"
-        )
-    result = {
-        "behavior": cfg.behavior,
-        "dof": cfg.dof,
-        # The run's settings and, under "nql", the learner's full NQLConfig.
-        "config": {
-            **cfg.to_dict(),
-            "nql": nql if isinstance(nql := nql_config(cfg), dict) else nql.to_dict(),
-            "mission": make_training_config(cfg).to_dict(),
-        },
-        "train_config": cfg.to_dict(),
-        "trials": [None] * cfg.trials,
-    }
-    write_spec(out / SPEC_FILE, cfg)
-    runner = owned if owned is not None else backend
-    t0 = time.perf_counter()
-    # An owned backend is closed (a private Ray stopped) however the run ends.
-    with _terminate_as_exit(), owned if owned is not None else contextlib.nullcontext():
-        _run_pool(cfg, out, workers, result, conv_path, t0, runner)
-    result["wall_time_s"] = time.perf_counter() - t0
-    atomic_write_json(conv_path, result)
+    out = prepare_output_dir(out)
+    # One live run per folder (odin_mj.apps.runlock), taken before the folder's run is read.
+    with run_lock(out):
+        conflict = resume_conflict(out, cfg)
+        if conflict:
+            raise ValueError(
+                f"{out} holds a run with another configuration ({conflict}; only --trials and "
+                "--episodes may grow on resume); choose a new --out"
+            )
+        result = {
+            "behavior": cfg.behavior,
+            "dof": cfg.dof,
+            # The run's settings and, under "nql", the learner's full NQLConfig.
+            "config": {
+                **cfg.to_dict(),
+                "nql": nql if isinstance(nql := nql_config(cfg), dict) else nql.to_dict(),
+                "mission": make_training_config(cfg).to_dict(),
+            },
+            "train_config": cfg.to_dict(),
+            "trials": [None] * cfg.trials,
+            "provenance": provenance(seed=cfg.seed, fingerprint=cfg.fingerprint),
+        }
+        write_spec(out / SPEC_FILE, cfg)
+        runner = owned if owned is not None else backend
+        conv_path = out / "convergence.json"
+        t0 = time.perf_counter()
+        # An owned backend is closed (a private Ray stopped) however the run ends.
+        with _terminate_as_exit(), owned if owned is not None else contextlib.nullcontext():
+            _run_pool(cfg, out, workers, result, conv_path, t0, runner)
+        result["wall_time_s"] = time.perf_counter() - t0
+        atomic_write_json(conv_path, result)
     return result

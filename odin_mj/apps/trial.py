@@ -39,6 +39,7 @@ from odin_mj.learning.presets import LEARNER_PRESETS, default_learner, learner_c
 from odin_mj.perception.pipeline import PerceptionConfig
 from odin_mj.perception.tracker import TrackerConfig
 from odin_mj.sim.control import MAX_SPEED_MPS, ControllerConfig
+from odin_mj.sim.files import MAX_CONVERGENCE_BYTES, MAX_SPEC_BYTES, FileRejected, read_json
 from odin_mj.tasks.mission import MissionConfig
 
 DOFS = {"x": (0,), "y": (1,), "z": (2,), "all": (0, 1, 2)}
@@ -299,18 +300,14 @@ def read_spec(path: Path) -> dict[str, Any] | None:
     spec file (a run must not be resumed on a guess)."""
     if not path.exists():
         return None
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable spec file ({exc})") from None
-    if (
-        not isinstance(record, dict)
-        or not all(
-            isinstance(record.get(k), t)
-            for k, t in (("fingerprint", str), ("spec", dict), ("fingerprinted", dict))
-        )
-        or not all(isinstance(record["spec"].get(k), int) for k in GROWABLE_FIELDS)
-    ):
+    try:  # a regular file of at most MAX_SPEC_BYTES, a JSON object (odin_mj.sim.files)
+        record = read_json(path, MAX_SPEC_BYTES, "spec file")
+    except (FileNotFoundError, FileRejected) as exc:  # the message names the file
+        raise ValueError(f"not a readable spec file: {exc}") from None
+    if not all(
+        isinstance(record.get(k), t)
+        for k, t in (("fingerprint", str), ("spec", dict), ("fingerprinted", dict))
+    ) or not all(isinstance(record["spec"].get(k), int) for k in GROWABLE_FIELDS):
         raise ValueError(f"{path}: not a spec file (fingerprint, spec, fingerprinted)")
     return record
 
@@ -359,18 +356,29 @@ def resume_conflict(folder: Path, cfg: TrainConfig) -> str | None:
     """Why the run in ``folder`` may not be resumed as ``cfg`` (the fields that differ, or a
     growable field asked to shrink), or None where it may (or where ``folder`` holds no run).
     Its spec.json decides; a folder written before spec.json existed is compared through its
-    convergence.json's ``train_config``, fields added since then taking their defaults."""
+    convergence.json's ``train_config``, fields added since then taking their defaults. The
+    trial checkpoints' own spec files are compared too (``trial_conflict``), so a run that
+    died before its run files were written still refuses another spec at the door."""
     record = read_spec(folder / SPEC_FILE)
     if record is not None:
-        return _shrunk(record["spec"], cfg) or spec_conflict(record, cfg)
+        conflict = _shrunk(record["spec"], cfg) or spec_conflict(record, cfg)
+    else:
+        conflict = _convergence_conflict(folder, cfg)
+    return conflict or trial_conflict(folder, cfg)
+
+
+def _convergence_conflict(folder: Path, cfg: TrainConfig) -> str | None:
     conv_path = folder / "convergence.json"
     if not conv_path.exists():
         return None
     try:
-        written = json.loads(conv_path.read_text()).get("train_config", {})
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as exc:
-        raise ValueError(f"{conv_path}: not a readable run ({exc})") from None
-    old = {**TrainConfig().to_dict(), **written}
+        conv = read_json(conv_path, MAX_CONVERGENCE_BYTES, "convergence file")
+    except (FileNotFoundError, FileRejected) as exc:  # the message names the file
+        raise ValueError(f"not a readable run: {exc}") from None
+    written = conv.get("train_config", {})
+    old = {**TrainConfig().to_dict(), **(written if isinstance(written, dict) else {})}
+    if not isinstance(written, dict) or not all(isinstance(old[k], int) for k in GROWABLE_FIELDS):
+        raise ValueError(f"{conv_path}: not a readable run ('train_config' is not a spec)")
     new = cfg.to_dict()
     if shrunk := _shrunk(old, cfg):
         return shrunk
@@ -379,3 +387,23 @@ def resume_conflict(folder: Path, cfg: TrainConfig) -> str | None:
         {k: v for k, v in new.items() if k not in GROWABLE_FIELDS},
     )
     return "; ".join(changed) or None
+
+
+def trial_spec_files(folder: Path) -> list[Path]:
+    """The spec files of the trial checkpoints in run folder ``folder``: a single behavior's
+    ``trials/trial_KK.spec.json`` and a mission trial's ``trials/trial_KK/spec.json``."""
+    trials = folder / "trials"
+    single = [p for p in trials.glob("trial_*.spec.json") if p.name[6:-10].isdigit()]
+    mission = [p for p in trials.glob(f"trial_*/{SPEC_FILE}") if p.parent.name[6:].isdigit()]
+    return sorted(single + mission)
+
+
+def trial_conflict(folder: Path, cfg: TrainConfig) -> str | None:
+    """Why a trial checkpoint in run folder ``folder`` may not be resumed as ``cfg`` (its spec
+    file's name and the fields that differ), or None. A trial is its spec's whatever the run's
+    files say: a run killed before it wrote them, or a folder whose spec.json was removed."""
+    for path in trial_spec_files(folder):
+        record = read_spec(path)
+        if record is not None and (conflict := spec_conflict(record, cfg)):
+            return f"{path.relative_to(folder)}: {conflict}"
+    return None

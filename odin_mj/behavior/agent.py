@@ -26,6 +26,7 @@ from odin_mj.behavior.coordination import (
     split_spec,
 )
 from odin_mj.learning.checkpoint import WeightsError
+from odin_mj.sim.files import FileRejected, check_regular
 
 #: The shipped learnt weights (odin_mj/weights/), loaded by default.
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
@@ -158,7 +159,7 @@ def load_agent(
         if not cls.learnt:
             loaded.append(None)  # built below, once the perception's velocity input is known
             continue
-        behavior, meta = cls.load(weights_dir / cls.weights_file)
+        behavior, meta = _load_mission_weights(cls, weights_dir / cls.weights_file)
         if behavior_name == "target-following":
             # The target-speed input the weights were trained on (training's
             # --velocity-input, recorded by training/ship_weights.py; "water" if absent).
@@ -171,6 +172,38 @@ def load_agent(
     agent = BehaviorAgent(loaded, name, velocity_input, command_rule)
     agent.coordinator, agent.coordinator_name = merger, coordinator
     return agent
+
+
+#: The largest weights file the mission loads, bytes (64 MiB). The shipped files are 125 and
+#: 131 KiB (no replay); a trial folder of `odin-mj train mission`, replay databases included,
+#: about 2.2 MB at the presets' replay_size of 10,000. Checked before the file is read.
+MAX_WEIGHTS_BYTES = 64 * 1024**2
+
+
+def _load_mission_weights(cls: type[Behavior], path: Path) -> tuple[Behavior, dict]:
+    """``cls.load(path)`` once the file is a regular one of at most ``MAX_WEIGHTS_BYTES``,
+    then refused unless the behavior learnt all three DOFs (the mission moves along x, y, z;
+    a one-DOF training checkpoint holds the others at 0). ``WeightsError`` names the fault."""
+    try:
+        check_regular(path, MAX_WEIGHTS_BYTES, "weights file")
+    except FileNotFoundError:
+        raise WeightsError(f"{path}: checkpoint file not found") from None
+    except FileRejected as exc:
+        raise WeightsError(str(exc)) from None
+    behavior, meta = cls.load(path)
+    dofs = tuple(getattr(behavior, "dofs", (0, 1, 2)))
+    if dofs != (0, 1, 2):
+        held = ", ".join("xyz"[d] for d in dofs)
+        n_state = getattr(behavior, "n_state", "?")
+        raise WeightsError(
+            f"{path}: {cls.name} weights of DOF {held} only (a training checkpoint of "
+            f"`odin-mj train {cls.name} --dof`, {n_state} state inputs per DOF); the mission "
+            "needs weights of all three DOFs x, y, z: the shipped ones, or a trial of "
+            "`odin-mj train mission`"
+        )
+    if not isinstance(meta, dict):
+        raise WeightsError(f"{path}: its metadata is not a dict")
+    return behavior, meta
 
 
 def _takes_velocity_input(cls: type[Behavior]) -> bool:

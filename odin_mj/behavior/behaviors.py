@@ -32,6 +32,7 @@ from odin_mj.learning.checkpoint import WeightsError, read_checkpoint, write_che
 from odin_mj.learning.config import NQLConfig
 from odin_mj.learning.factored import FactoredQLearner, network_config
 from odin_mj.learning.learner import NeuralQLearner
+from odin_mj.learning.stored import check_stored_nets, load_net
 from odin_mj.perception.sonar import DANGER_DISTANCE_M, OBSTACLE_RANGE_M, SAFE_DISTANCE_M
 
 __all__ = [
@@ -259,35 +260,41 @@ class _PerDofBehavior(Behavior):
         cls, path: str | os.PathLike[str], expected_config: NQLConfig | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Read a behavior saved by ``save``: (behavior, metadata). ``WeightsError`` on a
-        missing, truncated or corrupt file, a file of another behavior, or a config other than
-        ``expected_config``."""
+        missing, truncated or corrupt file, a file of another behavior, a config other than
+        ``expected_config``, learners that do not fit it (``check_stored_nets``, before any
+        network is built) or weights that are not finite or too large (``load_net``)."""
         data = read_checkpoint(path)
-        if data.get("behavior") != cls.stored_name:
+        if str(data.get("behavior")) != cls.stored_name:  # a string, not an array
             raise WeightsError(
                 f"{path}: holds behavior {data.get('behavior')!r}, not {cls.stored_name!r}"
             )
         try:
             config = NQLConfig.from_dict(data["config"])
-            behavior = cls(config, int(data["seed"]), tuple(data["dofs"]))
-            saved = data["learners"]
-        except (KeyError, TypeError, ValueError) as exc:
+            dofs, saved = tuple(map(int, data["dofs"])), data["learners"]
+            meta = data.get("metadata", {})
+            if not isinstance(saved, dict) or not isinstance(meta, dict):
+                raise TypeError("'learners' and 'metadata' must be objects")
+            if config.network_per == "behavior":
+                check_stored_nets({"network": (data.get("network"), network_config(config))}, data)
+            else:
+                check_stored_nets(
+                    {DOF_NAMES[d]: (saved.get(DOF_NAMES[d]), config) for d in dofs}, data
+                )
+            behavior = cls(config, int(data["seed"]), dofs)
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as exc:
             raise WeightsError(f"{path}: invalid behavior checkpoint ({exc})") from exc
         if expected_config is not None and config != expected_config:
             raise WeightsError(f"{path}: config differs from the expected one")
         if behavior.network is not None:
-            if "network" not in data:
-                raise WeightsError(f"{path}: no behavior network in the file")
-            behavior.network = FactoredQLearner.from_checkpoint(
-                data["network"], network_config(config), source=f"{path} [network]"
+            behavior.network = load_net(
+                FactoredQLearner, data["network"], network_config(config), f"{path} [network]"
             )
-            return behavior, dict(data.get("metadata", {}))
+            return behavior, dict(meta)
         for d in behavior.dofs:
-            if DOF_NAMES[d] not in saved:
-                raise WeightsError(f"{path}: no learner for DOF {DOF_NAMES[d]}")
-            behavior.learners[d] = NeuralQLearner.from_checkpoint(
-                saved[DOF_NAMES[d]], config, source=f"{path} [{DOF_NAMES[d]}]"
+            behavior.learners[d] = load_net(
+                NeuralQLearner, saved[DOF_NAMES[d]], config, f"{path} [{DOF_NAMES[d]}]"
             )
-        return behavior, dict(data.get("metadata", {}))
+        return behavior, dict(meta)
 
 
 def _dof_seed(seed: int, dof: int) -> int:

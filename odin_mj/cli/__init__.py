@@ -27,8 +27,9 @@ DESCRIPTION = """The odin-mj command line: rollout, bench, the mission, training
 figures, soak. Every input is checked before any long work: a bad one ends the command with
 exit status 2 and one stderr line, `odin-mj <command>: error: <what is wrong>`. Ctrl-C or
 SIGTERM ends a command with one line too, status 130 or 143, and no output that claims a
-finished run (outputs are written atomically, last of all). `odin-mj <command> --help` lists a
-command's options with their defaults."""
+finished run (outputs are written atomically, last of all), its worker processes ended with
+it. A run into an output folder that another live run holds ends with status 2 too, naming
+that run's PID. `odin-mj <command> --help` lists a command's options with their defaults."""
 
 #: The commands, in `odin-mj --help`'s order, each with its line there; its module is
 #: odin_mj.cli.<name>.
@@ -129,7 +130,11 @@ def main(argv: list[str] | None = None) -> int:
         with _sigterm_as_interrupt(received):
             return _run(args)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: outputs are left unfinished
-        return _interrupted(where, getattr(exc, "signum", signal.SIGINT))
+        # The signal received first: a library may turn the handler's exception into a bare
+        # KeyboardInterrupt (Ray's blocking calls do).
+        return _interrupted(
+            where, received[0] if received else getattr(exc, "signum", signal.SIGINT)
+        )
     except Exception as exc:
         if received:  # SIGTERM or SIGINT, seen through whatever a C call turned it into
             return _interrupted(where, received[0])

@@ -22,14 +22,41 @@ from odin_mj.cli.options import (
     add_weights,
     add_workers,
 )
+from odin_mj.sim import limits
 
 #: Every coordinator the README's benchmark compares.
 DEFAULT_COORDINATORS = "hybrid,hybrid-paper,subsumption,schema"
 
 
+def path_items(text: str) -> str:
+    """``--paths``: the random:N items checked here, before any path is generated (N an
+    integer >= 1, the items' sum within ``limits.PATHS``); names and files are checked by the
+    benchmark, which reads them."""
+    total = 0
+    for item in (i.strip() for i in text.split(",")):
+        if not item.startswith("random:"):
+            continue
+        count = item.partition(":")[2]
+        try:
+            n = int(count)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{item!r}: expected random:N with N an integer"
+            ) from None
+        if n < 1:
+            raise argparse.ArgumentTypeError(f"{item!r}: N must be >= 1")
+        total += n
+    if total > limits.PATHS.value:
+        raise argparse.ArgumentTypeError(
+            f"{text} asks for {total} random paths, above {limits.PATHS.describe()}"
+        )
+    return text
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--paths",
+        type=path_items,
         default="random:6",
         help="comma-separated: random:N, shipped path names, CSV files",
     )

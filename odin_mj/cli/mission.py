@@ -6,6 +6,7 @@ import argparse
 import json
 
 from odin_mj.apps.mission import WEIGHTS_DIR, run_mission
+from odin_mj.apps.rerun_log import import_rerun
 from odin_mj.behavior.coordination import COORDINATORS
 from odin_mj.cli.faults import add_mission_plant, mission_config
 from odin_mj.cli.options import (
@@ -39,12 +40,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_seed(parser, "the mission's seed: 0 starts at the path's t = 0, others at a random point")
     add_out(parser, "runs/mission", "metrics.json, Figs. 12-15, mission.mp4")
     add_no_video(parser)
+    parser.add_argument(
+        "--rerun",
+        metavar="FILE.rrd",
+        default=None,
+        help="also record the mission for the Rerun viewer (3-D paths, camera and detector, "
+        "sonars, activations and commands on one timeline); needs pip install 'odin-mj[viz]' "
+        "(default: none)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     config = mission_config(args)
     if not args.no_video:
         check_video_tools()
+    if args.rerun is not None:
+        import_rerun()  # a missing extra ends the run now, in one line
     metrics = run_mission(
         args.seconds,
         args.coordinator,
@@ -54,10 +65,12 @@ def run(args: argparse.Namespace) -> int:
         args.out,
         not args.no_video,
         config,
+        rerun=args.rerun,
     )
     print(json.dumps({k: v for k, v in metrics.items() if k != "config"}))
     print(
         f"wrote {args.out}/metrics.json, fig12-15 PNGs"
         + ("" if args.no_video else " and mission.mp4")
+        + ("" if args.rerun is None else f"; the recording {args.rerun}")
     )
     return 0

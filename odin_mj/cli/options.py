@@ -1,7 +1,11 @@
 """What every command's options share: the parser, the argument types, the limits, and the
 options several commands take, each with one name, one meaning and one default.
 
-Only the standard library is imported here, so that `odin-mj --help` loads nothing else.
+Only the standard library and ``odin_mj.sim.limits`` (the caps, itself only the standard
+library) are imported here, so that `odin-mj --help` loads nothing else.
+
+Every size an option gives has the cap of ``odin_mj.sim.limits`` (``capped``): a value above it
+ends the command before any work, naming the option, the value, the cap and its reason.
 
 The shared options:
 
@@ -23,16 +27,14 @@ import json
 import math
 import sys
 
-#: Sanity limits on a command's sizes (a list of this many trials or runs is made before any
-#: work): trials of a training run, seeds of a comparison.
-MAX_REPEATS = 10_000
-MAX_WORKERS = 256
-#: Most random paths `odin-mj paths` writes in one go.
-MAX_PATHS = 10_000
+import odin_mj
+from odin_mj.sim import limits
+from odin_mj.sim.limits import Cap
+
 #: Largest current accepted (m/s per axis): three times ODIN's top speed.
 MAX_CURRENT_MPS = 1.0
 #: Simulated seconds of a mission by default (mission, compare, benchmark): the length of every
-#: mission, comparison and benchmark result the README and docs/results.md report.
+#: mission, comparison and benchmark result the README and docs/results/ report.
 MISSION_SECONDS = 600.0
 #: How long the camera loses the target in the ``--lose-target T`` fault (s).
 BLACKOUT_S = 20.0
@@ -56,7 +58,20 @@ class Parser(argparse.ArgumentParser):
     """argparse with errors on one line (`odin-mj <command>: error: <message>`, status 2), and
     every option's default at the end of its help: "(default: ...)" is appended to each option
     added with a default other than None; an option whose default is None says in its own help
-    what happens without it."""
+    what happens without it.
+
+    Making one checks the environment the simulator reads (``odin_mj.check_environment``): a
+    bad MUJOCO_GL or thread count ends the command here, with status 2 and one line, before
+    any command's module (and so MuJoCo, which refuses a bad MUJOCO_GL at its import with a
+    traceback) is imported. Every command is refused alike, even `figures`, which renders
+    nothing: the environment is wrong for the program as a whole."""
+
+    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003
+        super().__init__(*args, **kwargs)
+        try:
+            odin_mj.check_environment()
+        except ValueError as exc:
+            self.error(str(exc))
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {one_line(message)}\n")
@@ -165,6 +180,22 @@ def bounded(kind, low: float, high: float):  # noqa: ANN001, ANN201
     return parse
 
 
+def capped(kind, low: float, cap: Cap):  # noqa: ANN001, ANN201
+    """`kind` (a type above) at least `low` and at most `cap`, whose reason the error gives:
+    "argument --seconds: 1e+300 is above the cap of 86400 s (one simulated day, ...)"."""
+
+    def parse(text: str):  # noqa: ANN202
+        value = kind(text)
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low:g}, got {text!r}")
+        if value > cap.value:
+            raise argparse.ArgumentTypeError(f"{text} is above {cap.describe()}")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
 def vector3(text: str) -> tuple[float, float, float]:
     """VX,VY,VZ: a current (m/s, world frame), each a finite number within MAX_CURRENT_MPS."""
     parts = text.split(",")
@@ -183,6 +214,8 @@ def key_json_value(text: str) -> tuple[str, object]:
         return key, json.loads(value)
     except json.JSONDecodeError:
         raise argparse.ArgumentTypeError(f"value of {key} is not JSON: {value!r}") from None
+    except RecursionError:  # JSON nested deeper than Python's parser goes
+        raise argparse.ArgumentTypeError(f"value of {key} is nested too deeply") from None
 
 
 # --- the shared options ---------------------------------------------------------------------
@@ -195,7 +228,7 @@ def add_seed(parser: argparse.ArgumentParser, what: str = "the run's seed") -> N
 def add_seeds(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds",
-        type=bounded(positive_int, 1, MAX_REPEATS),
+        type=capped(positive_int, 1, limits.SEEDS),
         default=1,
         metavar="K",
         help="how many seeds: each mission runs with seeds 0..K-1 (seed 0 starts at the path's "
@@ -213,9 +246,10 @@ def add_path_seed(
 def add_mission_seconds(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seconds",
-        type=positive_float,
+        type=capped(positive_float, 0.0, limits.MISSION_SECONDS),
         default=MISSION_SECONDS,
-        help="simulated seconds of each mission, at least one behavior period",
+        help="simulated seconds of each mission, at least one behavior period, at most "
+        f"{limits.MISSION_SECONDS.value:g}",
     )
 
 
@@ -231,9 +265,10 @@ def add_out(parser: argparse.ArgumentParser, default: str | None, what: str = ""
 def add_workers(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers",
-        type=bounded(positive_int, 1, MAX_WORKERS),
+        type=capped(positive_int, 1, limits.WORKERS),
         default=2,
-        help="processes run in parallel (the project's machines have 2 cores)",
+        help="processes run in parallel (the project's machines have 2 cores; at most 4 per "
+        f"core, here {limits.WORKERS.value:g})",
     )
 
 

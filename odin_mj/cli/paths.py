@@ -6,20 +6,14 @@ import argparse
 
 from odin_mj.apps.benchmark import TUNING_PATH_SEED
 from odin_mj.apps.paths_cmd import random_paths
-from odin_mj.cli.options import (
-    MAX_PATHS,
-    add_out,
-    add_path_seed,
-    add_renamed,
-    bounded,
-    positive_int,
-)
+from odin_mj.cli.options import add_out, add_path_seed, add_renamed, capped, positive_int
+from odin_mj.sim import limits
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--random",
-        type=bounded(positive_int, 1, MAX_PATHS),
+        type=capped(positive_int, 1, limits.PATHS),
         required=True,
         metavar="N",
         help="how many paths",

@@ -7,19 +7,16 @@ import argparse
 import json
 
 from odin_mj.apps.rollout import SCRIPT_SECONDS, run_rollout
-from odin_mj.cli.options import add_no_video, add_out, bounded, check_video_tools, positive_float
+from odin_mj.cli.options import add_no_video, add_out, capped, check_video_tools, positive_float
+from odin_mj.sim import limits
 from odin_mj.sim.control import CONTROLLERS, ControllerConfig
-
-#: `odin-mj rollout` is a short demo (its log is kept at the control rate): at most an hour;
-#: `odin-mj soak` is the long run.
-MAX_SECONDS = 3600.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     shortest = 1.0 / ControllerConfig.rate_hz  # one controller period
     parser.add_argument(
         "--seconds",
-        type=bounded(positive_float, shortest, MAX_SECONDS),
+        type=capped(positive_float, shortest, limits.ROLLOUT_SECONDS),
         default=SCRIPT_SECONDS,
         help="simulated seconds; the default is the script once (it repeats), not a mission",
     )

@@ -7,13 +7,14 @@ import argparse
 import json
 
 from odin_mj.apps.soak import run_soak
-from odin_mj.cli.options import add_json, add_no_progress, add_seed, bounded, positive_float
+from odin_mj.cli.options import add_json, add_no_progress, add_seed, capped, positive_float
+from odin_mj.sim import limits
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--hours",
-        type=bounded(positive_float, 1e-6, 10_000.0),
+        type=capped(positive_float, 1e-6, limits.SOAK_HOURS),
         default=1.0,
         help="simulated hours (a soak is hours long: its length in hours, not --seconds)",
     )

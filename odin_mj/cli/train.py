@@ -8,21 +8,22 @@ import argparse
 from odin_mj.apps.backends import BACKENDS, RAY_INSTALL_HINT, make_backend
 from odin_mj.apps.benchmark import REPORTING_PATH_SEED, TUNING_PATH_SEED
 from odin_mj.apps.outputs import prepare_output_dir
-from odin_mj.apps.train import DOFS, LEARNERS, TRAINABLE, TrainConfig, train
+from odin_mj.apps.train import train
+from odin_mj.apps.trial import DOFS, LEARNERS, TRAINABLE, TrainConfig
 from odin_mj.behavior.coordination import COORDINATORS
 from odin_mj.cli.faults import add_saturation
 from odin_mj.cli.options import (
-    MAX_REPEATS,
     add_path_seed,
     add_seed,
     add_workers,
-    bounded,
+    capped,
     key_json_value,
     nonnegative_int,
     positive_int,
 )
 from odin_mj.learning.presets import DEFAULT_LEARNERS
 from odin_mj.perception.pipeline import VELOCITY_INPUTS
+from odin_mj.sim import limits
 from odin_mj.sim.control import ControllerConfig
 
 
@@ -62,16 +63,19 @@ def add_train_options(parser: argparse.ArgumentParser, sweep: bool = False) -> N
     )
     parser.add_argument(
         "--trials",
-        type=bounded(positive_int, 1, MAX_REPEATS),
+        type=capped(positive_int, 1, limits.TRIALS),
         default=TrainConfig.trials,
         help="independent learning trials",
     )
     parser.add_argument(
-        "--episodes", type=positive_int, default=TrainConfig.episodes, help="episodes per trial"
+        "--episodes",
+        type=capped(positive_int, 1, limits.EPISODES),
+        default=TrainConfig.episodes,
+        help="episodes per trial",
     )
     parser.add_argument(
         "--iterations",
-        type=positive_int,
+        type=capped(positive_int, 1, limits.ITERATIONS),
         default=TrainConfig.iterations,
         help="behavior periods per episode",
     )
@@ -187,7 +191,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = train_config(args, dict(args.learner_set))
     backend = make_backend(args.backend, args.address)  # a missing Ray ends it here
-    out = args.out or f"runs/train/{cfg.behavior}-{cfg.dof}"
+    out = args.out if args.out is not None else f"runs/train/{cfg.behavior}-{cfg.dof}"
     prepare_output_dir(out)  # before the trials: a folder that cannot be written ends it now
     with backend:
         result = train(cfg, out, args.workers, backend)

@@ -52,6 +52,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import os
 import tempfile
 import zipfile
@@ -59,6 +60,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from odin_mj.sim.files import FileRejected, parse_json, read_regular
 
 __all__ = ["WeightsError", "copy_into", "network_arrays", "read_checkpoint", "write_checkpoint"]
 
@@ -183,18 +186,41 @@ def _encode(obj: Any, where: list[str], arrays: dict[str, np.ndarray]) -> Any:
 
 
 # -- reading ---------------------------------------------------------------------------------
-def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+#: The largest checkpoint file read, bytes (4 GiB). A trial checkpoint carries its replay
+#: databases, 72 bytes a transition per DOF (three state inputs): the presets' 10,000 write
+#: 2.2 MB, and the learner's config accepts at most 10,000,000 transitions: 2.2 GB for three
+#: DOFs; the shipped weights (no replay) are 125 and 131 KiB. A larger file is no
+#: checkpoint the program wrote: the bound keeps a wrong path from filling memory.
+MAX_CHECKPOINT_BYTES = 4 * 1024**3
+#: The most zip members a checkpoint may hold (10,000): header.json and one per array; the
+#: shipped files hold 28 (three DOFs of nine: a two-layer network's six arrays, its target
+#: network's and Adam's two moments), a trial checkpoint of the presets 37 (the replay
+#: database's five arrays in place of Adam's); each further hidden layer adds two a DOF.
+MAX_MEMBERS = 10_000
+#: The largest header.json member, bytes (16 MiB): the shipped ones are 7.0 and 7.1 KB (the
+#: configuration, the generators' states and the metadata; every array is a member of its own).
+MAX_HEADER_BYTES = 16 * 1024**2
+
+
+def read_checkpoint(
+    path: str | os.PathLike[str], max_bytes: int = MAX_CHECKPOINT_BYTES
+) -> dict[str, Any]:
     """Read a file written by ``write_checkpoint`` (or a version-1 file, see above).
 
     ``WeightsError`` naming the file and the fault for a missing, unreadable, truncated or
-    corrupt file, or one that is not an odin-mj checkpoint."""
+    corrupt file, one that is not an odin-mj checkpoint, one that is not a regular file (a
+    device, a FIFO, a folder: ``odin_mj.sim.files.read_regular``) or is larger than
+    ``max_bytes``. The archive is checked before any member is read: at most ``MAX_MEMBERS``
+    members, every one stored uncompressed (as written) and together no larger than the
+    archive, header.json at most ``MAX_HEADER_BYTES`` and nested at most ``MAX_JSON_DEPTH``
+    levels, every NPY header's shape and dtype accounting for exactly its member's bytes."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = read_regular(path, max_bytes, "checkpoint file")
     except FileNotFoundError:
         raise WeightsError(f"{path}: checkpoint file not found") from None
-    except OSError as exc:
-        raise WeightsError(f"{path}: cannot read checkpoint ({exc})") from exc
+    except FileRejected as exc:
+        raise WeightsError(str(exc)) from None
     if raw.startswith(_LEGACY_MAGIC):
         return _read_legacy(path, raw)
     if not raw.startswith(MAGIC):
@@ -208,8 +234,9 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
         )
     body = _checked_body(path, raw, len(MAGIC))
     try:
-        return _decode_body(body)
-    except Exception as exc:  # a well-checksummed body that does not parse: written wrongly
+        return _decode_body(body, str(path))
+    except Exception as exc:  # a well-checksummed body that does not parse (zipfile, numpy
+        # and json raise several types): written wrongly, or made so on purpose
         raise WeightsError(f"{path}: checkpoint payload unreadable ({exc})") from exc
 
 
@@ -228,37 +255,96 @@ def _checked_body(path: Path, raw: bytes, magic_len: int) -> bytes:
     return body
 
 
-def _decode_body(body: bytes) -> dict[str, Any]:
-    with np.load(io.BytesIO(body), allow_pickle=False) as npz:
-        header = json.loads(npz[_HEADER_MEMBER])
+def _checked_members(archive: zipfile.ZipFile, body_len: int) -> dict[str, zipfile.ZipInfo]:
+    """The archive's members by name, once their count and declared sizes are checked (what a
+    member inflates to is known from its ZipInfo before a byte of it is read)."""
+    infos = archive.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise ValueError(f"{len(infos)} archive members, at most {MAX_MEMBERS}")
+    for info in infos:
+        if info.compress_type != zipfile.ZIP_STORED or info.file_size != info.compress_size:
+            raise ValueError(
+                f"member {info.filename!r} is compressed ({info.compress_size} bytes declared "
+                f"to inflate to {info.file_size}); checkpoints store members uncompressed"
+            )
+    total = sum(info.file_size for info in infos)
+    if total > body_len:
+        raise ValueError(f"members declare {total} bytes, more than the {body_len} archive")
+    members = {info.filename: info for info in infos}
+    if len(members) != len(infos):
+        raise ValueError("repeated archive member names")
+    return members
+
+
+def _decode_body(body: bytes, source: str) -> dict[str, Any]:
+    with zipfile.ZipFile(io.BytesIO(body)) as archive:
+        members = _checked_members(archive, len(body))
+        info = members.get(_HEADER_MEMBER)
+        if info is None:
+            raise ValueError(f"no {_HEADER_MEMBER} member")
+        if info.file_size > MAX_HEADER_BYTES:
+            raise ValueError(
+                f"{_HEADER_MEMBER} is {info.file_size} bytes, at most {MAX_HEADER_BYTES}"
+            )
+        header = parse_json(archive.read(info), f"{source} [{_HEADER_MEMBER}]", "checkpoint header")
         if (
             not isinstance(header, dict)
             or header.get("format") != _FORMAT_NAME
             or header.get("format_version") != FORMAT_VERSION
         ):
             raise ValueError("unsupported checkpoint format")
-        payload = _decode(header["payload"], npz)
+        payload = _decode(header.get("payload"), lambda name: _read_array(archive, members, name))
     if not isinstance(payload, dict):
         raise ValueError("the payload is not a dict")
     return payload
 
 
-def _decode(obj: Any, npz: Any) -> Any:
+def _read_array(archive: zipfile.ZipFile, members: dict[str, zipfile.ZipInfo], name: Any) -> Any:
+    """Member ``name``.npy as an array, its NPY header checked against the member's size."""
+    info = members.get(f"{name}.npy") if isinstance(name, str) else None
+    if info is None:
+        raise ValueError(f"no array member {name!r}")
+    data = archive.read(info)
+    stream = io.BytesIO(data)
+    version = np.lib.format.read_magic(stream)
+    if version == (1, 0):  # what write_array writes for every dtype a checkpoint holds
+        shape, _fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+    elif version == (2, 0):  # a header over 64 KiB
+        shape, _fortran, dtype = np.lib.format.read_array_header_2_0(stream)
+    else:
+        raise ValueError(f"member {name!r}: NPY version {version}")
+    if dtype.hasobject:
+        raise ValueError(f"member {name!r}: object arrays are not read (no unpickling)")
+    if any(n < 0 for n in shape):
+        raise ValueError(f"member {name!r}: negative shape {shape}")
+    declared = math.prod(shape) * dtype.itemsize
+    if stream.tell() + declared != len(data):
+        raise ValueError(
+            f"member {name!r} declares shape {shape} of {dtype} ({declared} bytes), "
+            f"holds {len(data) - stream.tell()}"
+        )
+    stream.seek(0)
+    return np.lib.format.read_array(stream, allow_pickle=False)
+
+
+def _decode(obj: Any, array: Any) -> Any:
     if isinstance(obj, dict):
         if set(obj) == {_ARRAY_KEY}:
-            arr = npz[obj[_ARRAY_KEY]]
-            if not isinstance(arr, np.ndarray):
-                raise ValueError(f"member {obj[_ARRAY_KEY]!r} is not an NPY array")
-            return arr
-        return {k: _decode(v, npz) for k, v in obj.items()}
+            return array(obj[_ARRAY_KEY])
+        return {k: _decode(v, array) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [_decode(v, npz) for v in obj]
+        return [_decode(v, array) for v in obj]
     return obj
 
 
 def _read_legacy(path: Path, raw: bytes) -> dict[str, Any]:
     """A version-1 file: the same header lines, then a ``torch.save`` archive."""
     body = _checked_body(path, raw, len(_LEGACY_MAGIC))
+    try:  # torch.save's archives store their members too: the same bounds, before torch reads
+        with zipfile.ZipFile(io.BytesIO(body)) as archive:
+            _checked_members(archive, len(body))
+    except (ValueError, zipfile.BadZipFile) as exc:
+        raise WeightsError(f"{path}: checkpoint payload unreadable ({exc})") from exc
     try:
         import torch  # only this old format needs it
     except ImportError:

@@ -3,7 +3,11 @@
 Every field's type and range is checked when an ``NQLConfig`` is made (``__post_init__``), so a
 config built in Python, read from a checkpoint (``from_dict``) or given as JSON on the command
 line (``json_fields``, ``NQLConfig.with_overrides``, ``presets.learner_config``) is refused
-the same way, with a ``ValueError`` naming the field.
+the same way, with a ``ValueError`` naming the field; a value of the wrong type (a str, a
+float where an integer is expected, a bool where a number is) raises
+``odin_mj.sim.limits.WrongType``, a ``TypeError`` that is also a ``ValueError``. The sizes
+(the network's layers and units, the action levels, the replay database and its minibatches)
+have the caps of ``odin_mj.sim.limits``, each refused with its reason.
 
 The fields are what a shipped preset (``presets.LEARNER_PRESETS``), the shipped weights or a
 documented result needs. The switches that none of them turns on (``REMOVED_FIELDS``: tanh
@@ -19,9 +23,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
+
+from odin_mj.sim import limits
 
 __all__ = ["REMOVED_FIELDS", "TABLES", "NQLConfig", "json_fields"]
 
@@ -145,7 +152,7 @@ class NQLConfig:
     paper). The paper initialises the weights so that the units work "between the lineal and
     non-lineal zone of the sigmoidal functions"; in Table II's 4-2 network the trials that
     never learn have every first-layer unit far out on a plateau (mean pre-activations of
-    -8.5 to +9.3, docs/results.md), where the TD errors' gradients vanish. The penalty pulls a
+    -8.5 to +9.3, docs/history.md), where the TD errors' gradients vanish. The penalty pulls a
     unit back while it still has a gradient, smoothly, where ``recycle_period`` renews a unit
     only once it is lost (and zeroes its outgoing weights, which a 2-unit layer feels)."""
 
@@ -198,7 +205,7 @@ class NQLConfig:
     thrusters mirror into each other), approximate for heave, where buoyancy and the
     thrusters' weaker reverse are left to the velocity controller. A plain network learns
     each side only from the side's own samples: in the mission, learners that met walls on
-    one side only learnt obstacle avoidance one-sided (docs/results.md, "Learnt together").
+    one side only learnt obstacle avoidance one-sided (docs/history.md, "Learnt together").
     The symmetric network learns from the real transitions alone (no mirrored sample is
     stored or replayed); what one side teaches holds for the other by construction, as in
     MDP homomorphic networks (van der Pol et al. 2020). Twice the network rows per update.
@@ -206,7 +213,11 @@ class NQLConfig:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            _check_field(f.name, getattr(self, f.name))
+            value = getattr(self, f.name)
+            plain = _plain(value)
+            if plain is not value:  # numpy's numbers, stored as Python's (the config is JSON)
+                object.__setattr__(self, f.name, plain)
+            _check_field(f.name, plain)
         if self.n_actions % 2 == 0:
             raise ValueError(f"n_actions must be odd (0 in the set), got {self.n_actions}")
         if self.mirror_symmetric and self.network_per != "dof":
@@ -270,7 +281,10 @@ class NQLConfig:
     def from_dict(cls, data: Mapping[str, Any]) -> NQLConfig:
         """Inverse of ``to_dict``, also of configs written before fields were removed: a
         removed field (``REMOVED_FIELDS``) at its default is dropped, at another value refused
-        (``ValueError`` naming it); any other unknown key is an error too."""
+        (``ValueError`` naming it); any other unknown key is an error too, and ``TypeError`` a
+        ``data`` that is not a mapping."""
+        if not isinstance(data, Mapping):
+            raise TypeError(f"an NQLConfig is read from a mapping, got {type(data).__name__}")
         unknown = sorted(set(data) - set(_FIELD_KINDS) - set(REMOVED_FIELDS))
         if unknown:  # a config of another version, named as such (not as an override)
             raise ValueError(f"unknown NQLConfig fields: {unknown}")
@@ -330,20 +344,22 @@ def _table(behavior: str) -> dict[str, Any]:
 _FIELD_KINDS = {f.name: str(f.type).replace(" ", "") for f in dataclasses.fields(NQLConfig)}
 
 #: Numeric ranges: field -> (low, high, low allowed, high allowed); for a tuple field, every
-#: entry's. The upper limits of the sizes are sanity bounds: the replay database and the
-#: networks are allocated at once, so ``replay_size=1e12`` must fail here, not in numpy.
+#: entry's. The sizes' upper limits are the caps of ``odin_mj.sim.limits`` (``_CAPS``, each
+#: with its reason): the replay database and the networks are allocated at once and every
+#: update costs in proportion to them, so ``replay_size=1e12`` or a network of 10^5-unit
+#: layers must fail here, not in numpy or hours into a run.
 _RANGES: dict[str, tuple[float, float, bool, bool]] = {
-    "hidden": (1, 4096, True, True),
+    "hidden": (1, limits.HIDDEN_UNITS.value, True, True),
     "input_range": (0.0, math.inf, False, False),
     "alpha": (0.0, 10.0, False, True),
     "gamma": (0.0, 1.0, True, False),
     "epsilon": (0.0, 1.0, True, True),
-    "n_actions": (3, 1001, True, True),
+    "n_actions": (3, limits.ACTION_LEVELS.value, True, True),
     "init_preactivation": (0.0, 100.0, False, True),
-    "replay_size": (0, 10_000_000, True, True),
-    "updates_per_step": (1, 1000, True, True),
+    "replay_size": (0, limits.REPLAY_SIZE.value, True, True),
+    "updates_per_step": (1, limits.UPDATES_PER_STEP.value, True, True),
     "replay_priority": (0.0, math.inf, True, False),
-    "replay_batch": (1, 100_000, True, True),
+    "replay_batch": (1, limits.REPLAY_BATCH.value, True, True),
     "target_period": (0, 10**9, True, True),
     "action_gap": (0.0, 1.0, True, False),
     "learning_rate": (0.0, 10.0, False, True),
@@ -358,10 +374,21 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
 
 _CHOICES = {"optimizer": ("sgd", "adam"), "network_per": ("dof", "behavior")}
 
+#: The sizes capped in ``odin_mj.sim.limits``: an entry above its cap is refused with the
+#: cap's reason.
+_CAPS = {
+    "hidden": limits.HIDDEN_UNITS,
+    "n_actions": limits.ACTION_LEVELS,
+    "replay_size": limits.REPLAY_SIZE,
+    "updates_per_step": limits.UPDATES_PER_STEP,
+    "replay_batch": limits.REPLAY_BATCH,
+}
+
 
 def _check_field(name: str, value: Any) -> None:
     """The type the field's annotation asks for (bool, int, finite number, str, tuple of
-    those; None where it allows None), its range and its choices; ``ValueError`` naming it."""
+    those; None where it allows None), its range and its choices; ``ValueError`` naming it
+    (``limits.WrongType`` for a wrong type)."""
     kind = _FIELD_KINDS[name]
     if kind.endswith("|None"):
         if value is None:
@@ -378,11 +405,16 @@ def _check_field(name: str, value: Any) -> None:
             or not all(_is_kind(v, element) for v in value)
         ):
             many = "a non-empty tuple of" if size is None else f"a tuple of {size}"
-            raise ValueError(f"{name} must be {many} {element}s (in JSON a list), got {value!r}")
+            infinite = isinstance(value, tuple) and bool(value) and _numbers(value, element)
+            raise (ValueError if infinite else limits.WrongType)(
+                f"{name} must be {many} {element}s (in JSON a list), got {value!r}"
+            )
         entries = value
     elif not _is_kind(value, kind):
         what = {"float": "a finite number", "int": "an integer", "bool": "true or false"}
-        raise ValueError(f"{name} must be {what.get(kind, 'a ' + kind)}, got {value!r}")
+        raise (ValueError if _numbers((value,), kind) else limits.WrongType)(
+            f"{name} must be {what.get(kind, 'a ' + kind)}, got {value!r}"
+        )
     else:
         entries = (value,)
     if name in _CHOICES and value not in _CHOICES[name]:
@@ -391,10 +423,40 @@ def _check_field(name: str, value: Any) -> None:
         low, high, low_ok, high_ok = _RANGES[name]
         for v in entries:
             if not ((low <= v if low_ok else low < v) and (v <= high if high_ok else v < high)):
+                cap = _CAPS.get(name)
+                why = f": above {cap.describe()}" if cap is not None and v > high else ""
                 raise ValueError(
                     f"{name} must lie in {'[' if low_ok else '('}{low:g}, {high:g}"
-                    f"{']' if high_ok else ')'}, got {value!r}"
+                    f"{']' if high_ok else ')'}, got {value!r}{why}"
                 )
+    if name == "hidden" and len(value) > limits.HIDDEN_LAYERS.value:
+        raise ValueError(
+            f"hidden must have at most {limits.HIDDEN_LAYERS.value:g} layers, got {len(value)}: "
+            f"above {limits.HIDDEN_LAYERS.describe()}"
+        )
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with numpy's integer and float scalars (also inside a tuple) as Python's int
+    and float: the same numbers, which ``to_dict`` can write as JSON."""
+    if isinstance(value, tuple):
+        plain = tuple(_plain(v) for v in value)
+        return value if all(p is v for p, v in zip(plain, value, strict=True)) else plain
+    if isinstance(value, (bool, int, float)):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    return value
+
+
+def _numbers(values: tuple, kind: str) -> bool:
+    """Whether a float field's ``values`` failed only by not being finite (NaN, an infinity:
+    a bad value, ``ValueError``) rather than by their type (``WrongType``)."""
+    return kind == "float" and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+    )
 
 
 def _is_kind(value: Any, kind: str) -> bool:

@@ -18,7 +18,7 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
 - ``sonql-sgd``: Tables I-II's networks and the paper's SGD (alpha 0.1, unscaled inputs) with a
   replayed database of 10000 samples (4 minibatches of 32 a step), a target network copied
   every 100 updates and advantage learning 0.5: the best recipe for Table II's 4-2 network
-  measured on the tuning seed (docs/results.md, "Table II's network"). Adam, input scaling,
+  measured on the tuning seed (docs/history.md, "Table II's network"). Adam, input scaling,
   tanh units, prioritised or nearest-sample replay, TD clipping and a gap of 0.9 or 0.95 each
   did worse on the 4-2 network there (the switches no preset kept were removed from the core
   after commit d2114ff: ``config.REMOVED_FIELDS``).
@@ -29,17 +29,17 @@ Table I) and field overrides to a full ``NQLConfig``. The CLI's ``--learner`` ch
   (9 of 10 trials >= 900 from episode 5 against 7 of 8 for ``sonql-sgd`` over 6 episodes;
   renders/learning/table2-tuning/README.md, round 3). On seed 0 it does better than
   ``sonql-sgd`` (10/13 from episode 5, mean 948, against 8/13 and 794); on seeds 1 and 2,
-  10/13 and 9/13: not yet issue 14's goal (docs/results.md).
+  10/13 and 9/13, short of most trials >= 900 from episode 5 (docs/history.md).
 - ``sonql-sat`` (the default for target following): ``sonql-sgd`` with a penalty on
   saturated hidden units (``NQLConfig.saturation_penalty`` 0.01 beyond pre-activations of
   +-3): the units are pulled back towards the zone where the paper initialises them, smoothly,
   instead of being renewed once lost (``sonql-recycle``). Tuned on seed 100 only (8 of 8
   trials >= 900 from episode 5, mean 967; renders/learning/table2-tuning/README.md, round 6),
-  reported on seeds 0, 1 and 2 (docs/results.md).
+  reported on seeds 0, 1 and 2 (docs/results/learning.md).
 - ``sonql-mirror``: ``sonql-gap`` with every network mirror-symmetric along its DOF
   (``NQLConfig.mirror_symmetric``: Q(s, a) = Q(-s, -a)). The recipe of ``train mission`` on
-  which no trial of three seeds declared before running lost the target (docs/results.md,
-  "Every behavior at once"); identical to ``--learner sonql-gap --learner-set
+  which no trial of three seeds declared before running lost the target
+  (docs/results/train-mission.md); identical to ``--learner sonql-gap --learner-set
   mirror_symmetric=true``, which seeds 6 and 7 used (seed 8 used the preset).
 
 Whether target following takes ODIN's own velocity as a third input, and whether a saturated
@@ -89,10 +89,10 @@ LEARNER_PRESETS: dict[str, Callable[..., NQLConfig]] = {
     "paper": lambda table, **o: NQLConfig.paper(table, **o),
 }
 #: The default learner of each trainable behavior (``odin-mj train``'s first argument). Target
-#: following learns on Table II's own 4-2 network (``sonql-sat``: issue 14's goal met on seeds 0,
-#: 1 and 2, docs/results.md). Obstacle avoidance and ``train mission`` keep ``sonql-gap``, the
-#: recipe their runs and the shipped weights were measured with: ``sonql-sat`` has not been run
-#: on Table I's 5-3 network nor in the mission.
+#: following learns on Table II's own 4-2 network (``sonql-sat``: Fig. 11's most trials >= 900
+#: from episode 5 met on seeds 0, 1 and 2, docs/results/learning.md). Obstacle avoidance and
+#: ``train mission`` keep ``sonql-gap``, the recipe their runs and the shipped weights were
+#: measured with: ``sonql-sat`` has not been run on Table I's 5-3 network nor in the mission.
 DEFAULT_LEARNERS = {
     "target-following": "sonql-sat",
     "obstacle-avoidance": "sonql-gap",

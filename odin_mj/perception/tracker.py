@@ -14,7 +14,6 @@ import numpy as np
 __all__ = ["AlphaBetaFilter", "TrackerConfig"]
 
 
-
 @dataclass(frozen=True)
 class TrackerConfig:
     """Gains of the target tracker (``AlphaBetaFilter``): Benedict-Bordner alpha 0.5,

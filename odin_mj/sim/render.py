@@ -19,7 +19,8 @@ import cv2
 import mujoco
 import numpy as np
 
-from odin_mj.sim import names
+from odin_mj.sim import limits, names
+from odin_mj.sim.limits import check_int
 
 
 def scene_option(hidden_geom_groups: Iterable[int] = ()) -> mujoco.MjvOption:
@@ -46,8 +47,10 @@ class CameraRenderer:
         height: int = 120,
         hidden_geom_groups: Iterable[int] = (),
     ) -> None:
-        if width <= 0 or height <= 0:
-            raise ValueError(f"resolution must be positive, got {width}x{height}")
+        # Every renderer's size is checked here (TypeError for a non-integer, ValueError for a
+        # size below 1 px or above the cap): the off-screen buffer is made at once.
+        check_int("width", width, 1, limits.VIDEO_PIXELS)
+        check_int("height", height, 1, limits.VIDEO_PIXELS)
         model = physics.model.ptr
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             raise KeyError(f"camera {camera!r} is not in the model")
@@ -64,6 +67,16 @@ class CameraRenderer:
         """The camera's current view."""
         self._renderer.update_scene(self.physics.data.ptr, self.camera, self._option)
         return self._renderer.render()
+
+    def depth(self) -> np.ndarray:
+        """The camera's depth image: each pixel's distance (m) along the camera's axis, H x W
+        float32 (MuJoCo's linearised depth buffer; the far plane where nothing is drawn)."""
+        self._renderer.enable_depth_rendering()
+        try:
+            self._renderer.update_scene(self.physics.data.ptr, self.camera, self._option)
+            return self._renderer.render()
+        finally:
+            self._renderer.disable_depth_rendering()
 
     def segmentation(self) -> np.ndarray:
         """Per-pixel (object id, object type), H x W x 2, for ground-truth masks."""

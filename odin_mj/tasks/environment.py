@@ -17,17 +17,20 @@ reproducible (``split_seeds``).
 from __future__ import annotations
 
 import collections
+import numbers
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
+from odin_mj.sim.limits import WrongType, check_bool, check_int
 from odin_mj.tasks.faults import Faults
 from odin_mj.tasks.mission import MissionConfig, make_physics
 from odin_mj.tasks.registry import TaskSpec, load_entry, task_spec
 
-__all__ = ["Environment", "make_task_environment", "split_seeds"]
+__all__ = ["Environment", "check_arguments", "make_task_environment", "split_seeds"]
 
 
 class Environment(control.Environment):
@@ -72,6 +75,39 @@ def split_seeds(
     return int(state.randint(2**31 - 1)), state
 
 
+def check_arguments(
+    *,
+    seed: object = None,
+    random: object = None,
+    time_limit: object = None,
+    flat_observation: object = False,
+) -> None:
+    """The environment's keyword arguments, as every front door passes them: ``seed`` None or
+    an integer >= 0, ``random`` None, an integer >= 0 or a ``RandomState``, ``time_limit``
+    None or a number of seconds > 0 (infinity: no limit, dm_control's convention; NaN would
+    never end an episode), ``flat_observation`` a bool. ``WrongType`` (a TypeError) for a
+    wrong type, nothing coerced (a str "5", a float 2.7 or a bool where an integer is
+    expected); ``ValueError`` for a bad value."""
+    if seed is not None:
+        check_int("seed", seed, 0)
+    if random is not None and not isinstance(random, np.random.RandomState):
+        if isinstance(random, bool) or not isinstance(random, numbers.Integral):
+            raise WrongType(
+                "random must be None, an integer or a numpy RandomState, got "
+                f"{type(random).__name__} {random!r}"
+            )
+        check_int("random", random, 0)
+    if time_limit is not None:
+        if isinstance(time_limit, bool) or not isinstance(time_limit, numbers.Real):
+            raise WrongType(
+                f"time_limit must be a number of seconds, got {type(time_limit).__name__} "
+                f"{time_limit!r}"
+            )
+        if not time_limit > 0:  # NaN fails this too
+            raise ValueError(f"time_limit must be > 0 s (inf: no limit), got {time_limit!r}")
+    check_bool("flat_observation", flat_observation)
+
+
 def make_task_environment(
     spec: TaskSpec | tuple[str, str],
     config: MissionConfig | None = None,
@@ -90,7 +126,15 @@ def make_task_environment(
     module docstring; ``time_limit``: dm_control's episode limit, s (default: the spec's);
     ``environment_kwargs`` go to ``control.Environment`` (e.g. ``flat_observation=True``),
     ``task_kwargs`` to the task class (e.g. ``path``, ``own_velocity``).
+
+    The arguments are checked before anything is built (``check_arguments``).
     """
+    if environment_kwargs is not None and not isinstance(environment_kwargs, Mapping):
+        raise WrongType(
+            f"environment_kwargs must be a dict, got {type(environment_kwargs).__name__}"
+        )
+    flat = (environment_kwargs or {}).get("flat_observation", False)
+    check_arguments(seed=seed, random=random, time_limit=time_limit, flat_observation=flat)
     if not isinstance(spec, TaskSpec):
         spec = task_spec(*spec)
     config = MissionConfig(**spec.config) if config is None else config

@@ -21,11 +21,17 @@ from dm_control.suite import base
 from dm_env import specs
 
 from odin_mj.perception.camera import TARGET_ERROR_LIMIT_M
+from odin_mj.sim.limits import check_bool
 from odin_mj.sim.physics import OdinPhysics
 from odin_mj.tasks.mission import MissionConfig, OdinTask, load_path, target_rewards
 from odin_mj.tasks.paths import TargetPath, training_path
 
-__all__ = ["Follow", "FollowTask", "FollowX"]
+__all__ = ["NORMALIZED_REWARD_RANGE", "REWARD_RANGE", "Follow", "FollowTask", "FollowX"]
+
+#: A period's reward, Table II's critic: -1 (the target lost or far off) to 1 (held 5 m ahead).
+REWARD_RANGE = (-1.0, 1.0)
+#: With ``normalize_reward``: (r + 1) / 2, dm_control's suite convention.
+NORMALIZED_REWARD_RANGE = (0.0, 1.0)
 
 
 class FollowTask(OdinTask):
@@ -33,7 +39,8 @@ class FollowTask(OdinTask):
 
     Reward: the mean over ``reward_dofs`` of Table II's critic (-1 on every DOF while the target
     is not seen), in [-1, 1]: the paper's units, so an episode's return is Fig. 11's
-    accumulated reward.
+    accumulated reward. ``normalize_reward=True`` gives (r + 1) / 2 instead, in [0, 1]: the
+    range dm_control's suite tasks keep (``NORMALIZED_REWARD_RANGE``).
     """
 
     def __init__(
@@ -43,13 +50,16 @@ class FollowTask(OdinTask):
         seed: int = 0,
         random: int | np.random.RandomState | None = None,
         path_time0: float | None = None,
+        normalize_reward: bool = False,
     ) -> None:
         """``path_time0``: where along the path a fresh start begins (s); None draws it from
-        ``random`` over the path's period."""
+        ``random`` over the path's period. ``normalize_reward``: the reward in [0, 1]."""
+        check_bool("normalize_reward", normalize_reward)
         super().__init__(
             config, path if path is not None else load_path(config.target_path), seed, random
         )
         self.start_time = path_time0
+        self.normalize_reward = bool(normalize_reward)
         self._unseen = 0
         self._periods = 0
 
@@ -105,8 +115,15 @@ class FollowTask(OdinTask):
     def get_termination(self, physics: OdinPhysics) -> float | None:
         return 1.0 if self._next_replacement is not None else None
 
+    @property
+    def reward_range(self) -> tuple[float, float]:
+        """(lowest, highest) reward a period can score: Table II's critic, or [0, 1]
+        normalised."""
+        return NORMALIZED_REWARD_RANGE if self.normalize_reward else REWARD_RANGE
+
     def get_reward(self, physics: OdinPhysics) -> float:
-        return float(np.mean(target_rewards(self._percept)[list(self.config.reward_dofs)]))
+        reward = float(np.mean(target_rewards(self._percept)[list(self.config.reward_dofs)]))
+        return (reward + 1.0) / 2.0 if self.normalize_reward else reward
 
 
 class Follow(FollowTask):
@@ -144,11 +161,12 @@ class FollowX(Follow):
         path_time0: float | None = None,
         own_velocity: bool = True,
         saturated_reset: bool | None = None,
+        normalize_reward: bool = False,
     ) -> None:
         if saturated_reset is not None:
             config = dataclasses.replace(config, saturated_counts_as_lost=bool(saturated_reset))
         path = training_path("x") if path is None else path
-        super().__init__(config, path, seed, random, path_time0)
+        super().__init__(config, path, seed, random, path_time0, normalize_reward)
         self.own_velocity = bool(own_velocity)
 
     @property

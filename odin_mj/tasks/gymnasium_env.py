@@ -1,5 +1,6 @@
-"""Gymnasium view of the registered tasks: ``gymnasium.make("odin_mj/Follow-v0")`` and
-``gymnasium.make("odin_mj/FollowX-v0")``, and any task registered with a ``gymnasium_name``
+"""Gymnasium view of the registered tasks: ``gymnasium.make("odin_mj/Follow-v0")``,
+``"odin_mj/FollowX-v0"``, the pixel tasks ``"odin_mj/FollowPixels-v0"`` and
+``"odin_mj/FollowPixelsSonar-v0"``, and any task registered with a ``gymnasium_name``
 (``odin_mj.tasks.registry``, whose ids ``import odin_mj`` registers once Gymnasium loads).
 
 ``OdinGymEnv`` wraps the task's dm_control environment (``make_task_environment``, as
@@ -7,8 +8,8 @@
 behavior period, 1 s), ``reset`` one ``env.reset``. ``gymnasium.make(id, faults=Faults(...))``
 adds faults (``odin_mj.tasks.faults``).
 
-Observation: a float32 Box, the dm_control observation flattened in its spec's order, bounded
-by what each sensor can read:
+Observation (the vector tasks): a float32 Box, the dm_control observation flattened in its
+spec's order, bounded by what each sensor can read:
 
 | observation | bound | why |
 |---|---|---|
@@ -49,11 +50,42 @@ since the fresh start), ``end_reason`` (the task's re-placement rule, "lost" or 
 "periods" at the end of a Fig. 11 episode; else None) and ``replaced`` (True when the next reset
 re-places the vehicle).
 
-``render_mode="rgb_array"``: ``render()`` returns the chase camera's view (H x W x 3 uint8).
+Pixel tasks (``odin_mj.tasks.pixels``): ``odin_mj/FollowPixels-v0`` observes the onboard
+camera's frame, a Box(0, 255) of H x W x 3 uint8 (160 x 120, the frame the detector reads);
+``odin_mj/FollowPixelsSonar-v0`` a Dict of it ("image") and the eight sonar ranges ("sonar",
+float32, 0..5 m). Any task whose observation holds a uint8 array gets these spaces.
+
+Reward: Table II's critic, in [-1, 1] (Gymnasium 1.x has no ``reward_range`` attribute:
+``odin_mj.tasks.follow.REWARD_RANGE``); ``normalize_reward=True`` gives (r + 1) / 2, in [0, 1]
+(``info["critic"]`` stays the critic).
+
+Rendering (``odin_mj.tasks.gymnasium_render``): ``render_mode`` "rgb_array" (the camera's
+image, H x W x 3 uint8), "depth_array" (its depth, H x W float32 m) or "human" (MuJoCo's
+passive viewer; it needs a display); ``width``, ``height`` (default 320 x 240) and
+``camera_name`` or ``camera_id`` (default the chase camera), as Gymnasium's MuJoCo
+environments take them. ``render_width`` and ``render_height`` still work, with a
+DeprecationWarning.
+
+Episode length: each id is registered with ``max_episode_steps`` = the task's
+``periods_per_episode``, so ``gymnasium.make`` adds Gymnasium's TimeLimit; it counts from every
+reset, a re-placement's included, so it never ends an episode before the environment's own end.
+A ``periods_per_episode`` above the registered one needs ``max_episode_steps`` of at least it
+in the same ``gymnasium.make`` (or -1, no TimeLimit), else TimeLimit cuts the episode short
+(the next reset is then a fresh start, without ``fig11_episode_return``).
+
+Keyword arguments are checked (``odin_mj.sim.limits``' rules): a wrong type raises TypeError
+(an integer argument takes Python or numpy integers, not floats, strings or bools; a switch a
+bool), a value out of range ValueError. ``discrete_actions`` is at most 1001 levels
+(``limits.ACTION_LEVELS``, the learners' ``n_actions`` cap: a learner evaluates every level each
+update). The vehicle is not what bounds it: at a steady set-point the velocity controller holds
+the speed to 4.5e-6 m/s peak to peak (measured over 20 s at 0.1 m/s surge), far below the
+6.7e-4 m/s between neighbouring levels at the cap. ``periods_per_episode`` is at most
+``limits.ITERATIONS``, ``width`` and ``height`` ``limits.VIDEO_PIXELS``.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -62,12 +94,21 @@ from gymnasium import spaces
 
 from odin_mj.perception.camera import TARGET_ERROR_LIMIT_M, TARGET_VELOCITY_LIMIT_MPS
 from odin_mj.perception.sonar import OBSTACLE_RANGE_M
-from odin_mj.sim.names import CHASE_CAMERA
+from odin_mj.sim import limits
+from odin_mj.sim.limits import check_bool, check_int
 from odin_mj.sim.physics import SONAR_ECHO_LIMIT_M
-from odin_mj.sim.render import CameraRenderer
 from odin_mj.tasks.environment import make_task_environment
 from odin_mj.tasks.faults import Faults
+from odin_mj.tasks.gymnasium_render import (
+    DEFAULT_HEIGHT,
+    DEFAULT_WIDTH,
+    RENDER_MODES,
+    GymRenderer,
+    display_available,
+    resolve_camera,
+)
 from odin_mj.tasks.mission import target_rewards
+from odin_mj.tasks.pixels import SONAR_KEY
 from odin_mj.tasks.registry import task_spec
 
 __all__ = ["OdinGymEnv", "VELOCITY_BOUND_MPS"]
@@ -83,10 +124,25 @@ _BOUNDS = {
     "obstacle_centre": (-OBSTACLE_RANGE_M, OBSTACLE_RANGE_M),
     "obstacle_activation": (0.0, 1.0),
     "sonar_ranges": (0.0, SONAR_ECHO_LIMIT_M),
+    SONAR_KEY: (0.0, SONAR_ECHO_LIMIT_M),
     "velocity_body": (-VELOCITY_BOUND_MPS, VELOCITY_BOUND_MPS),
 }
 
 _RESET_OPTIONS = frozenset({"fresh_start"})
+
+
+def _render_size(name: str, value: Any, alias: str, alias_value: Any, default: int) -> int:
+    """The frame's ``width`` or ``height`` (px), or its deprecated ``render_`` alias."""
+    if alias_value is not None:
+        if value is not None:
+            raise ValueError(f"give {name} or {alias} (deprecated), not both")
+        warnings.warn(
+            f"{alias} is deprecated: use {name} (Gymnasium's MuJoCo convention)",
+            DeprecationWarning,
+            stacklevel=4,
+        )
+        name, value = alias, alias_value
+    return default if value is None else check_int(name, value, 1, limits.VIDEO_PIXELS)
 
 
 class OdinGymEnv(gym.Env):
@@ -95,14 +151,20 @@ class OdinGymEnv(gym.Env):
 
     Args:
         task: the task's name, e.g. "follow" or "follow_x".
-        discrete_actions: None for a Box action; n >= 2 for n levels in [-1, 1] per DOF.
+        discrete_actions: None for a Box action; n in 2..1001 (``limits.ACTION_LEVELS``) for n
+            levels in [-1, 1] per DOF.
         periods_per_episode: a Fig. 11 episode's length in periods (default: the task's).
-        render_mode: None or "rgb_array" (the chase camera).
-        render_width, render_height: the rendered frame's size (px).
+        render_mode: None, "rgb_array", "depth_array" or "human" (module docstring).
+        width, height: the rendered frame's size (px; default 320 x 240).
+        camera_name, camera_id: the rendered camera, by name or MuJoCo id (at most one;
+            default the chase camera).
+        render_width, render_height: deprecated names of ``width`` and ``height``.
         own_velocity: FollowX only: observe ODIN's own surge velocity (default True, as
             odin-mj train); False leaves Table II's (x_t, v_xt) and the visibility flag.
         saturated_reset: FollowX only: a target seen only at the saturated 3 m error for 10
             periods re-places the vehicle too (default True, as odin-mj train).
+        normalize_reward: the reward as (r + 1) / 2, in [0, 1] (default: Table II's critic,
+            in [-1, 1]); the target-following tasks take it.
         stop_when_unseen: apply the action times the target-following activation of the
             percept it was chosen on (0 while the target is unseen), as a behavior trained
             alone commands (``Behavior.solo_command``; odin-mj train). Default False: the
@@ -112,7 +174,7 @@ class OdinGymEnv(gym.Env):
         faults: faults added to the task's settings (``odin_mj.tasks.faults.Faults``).
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 1}
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 1}
 
     def __init__(
         self,
@@ -120,47 +182,94 @@ class OdinGymEnv(gym.Env):
         discrete_actions: int | None = None,
         periods_per_episode: int | None = None,
         render_mode: str | None = None,
-        render_width: int = 320,
-        render_height: int = 240,
+        width: int | None = None,
+        height: int | None = None,
+        camera_name: str | None = None,
+        camera_id: int | None = None,
         own_velocity: bool | None = None,
         saturated_reset: bool | None = None,
+        normalize_reward: bool | None = None,
         stop_when_unseen: bool = False,
         task_kwargs: dict | None = None,
         domain: str = "odin",
         faults: Faults | None = None,
+        render_width: int | None = None,
+        render_height: int | None = None,
     ) -> None:
         super().__init__()
+        # The class lists every mode (gymnasium.make passes "human" on to be refused here with
+        # its reason); the instance lists the modes this machine can render, which
+        # Gymnasium's checker makes the environment in.
+        self.metadata = {
+            **self.metadata,
+            "render_modes": [m for m in RENDER_MODES if m != "human" or display_available()],
+        }
+        for name, value in (("task", task), ("domain", domain)):
+            if not isinstance(value, str):
+                raise TypeError(f"{name} must be a string, got {type(value).__name__}")
         spec = task_spec(domain, task)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if discrete_actions is not None and int(discrete_actions) < 2:
-            raise ValueError(f"discrete_actions must be >= 2 or None, got {discrete_actions}")
-        periods = spec.periods_per_episode if periods_per_episode is None else periods_per_episode
-        if int(periods) < 1:
-            raise ValueError(f"periods_per_episode must be >= 1, got {periods_per_episode}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
+            )
+        if discrete_actions is not None:
+            discrete_actions = check_int(
+                "discrete_actions", discrete_actions, 2, limits.ACTION_LEVELS
+            )
+        periods = spec.periods_per_episode
+        if periods_per_episode is not None:
+            periods = check_int("periods_per_episode", periods_per_episode, 1, limits.ITERATIONS)
+        size = (
+            _render_size("width", width, "render_width", render_width, DEFAULT_WIDTH),
+            _render_size("height", height, "render_height", render_height, DEFAULT_HEIGHT),
+        )
+        if camera_id is not None:
+            camera_id = check_int("camera_id", camera_id, 0)
+        if task_kwargs is not None and not isinstance(task_kwargs, dict):
+            raise TypeError(f"task_kwargs must be a dict, got {type(task_kwargs).__name__}")
         kwargs = dict(task_kwargs or {})
-        for name, value in (("own_velocity", own_velocity), ("saturated_reset", saturated_reset)):
-            if value is not None:  # the task's own keywords (FollowX's); others refuse them
-                kwargs[name] = bool(value)
+        for name, value in (
+            ("own_velocity", own_velocity),
+            ("saturated_reset", saturated_reset),
+            ("normalize_reward", normalize_reward),
+        ):
+            if value is not None:  # the task's own keywords; tasks without them refuse them
+                kwargs[name] = check_bool(name, value)
         # The Fig. 11 episode ends here, not by dm_control's time limit: that one counts from
         # the last reset, a re-placement included, and would start afresh after it.
         kwargs["time_limit"] = float("inf")
         kwargs.setdefault("random", None)
         self.task_name = task
-        self.periods_per_episode = int(periods)
-        self.stop_when_unseen = bool(stop_when_unseen)
+        self.periods_per_episode = periods
+        self.stop_when_unseen = check_bool("stop_when_unseen", stop_when_unseen)
         self.render_mode = render_mode
-        self.render_size = (int(render_width), int(render_height))
+        self.render_size = size
         self.dm_env = make_task_environment(spec, faults=faults, **kwargs)
+        physics = self.dm_env.physics
+        #: The rendered camera's name (``camera_name``, ``camera_id`` or the default).
+        self.camera_name = resolve_camera(physics, camera_name, camera_id)
+        self._renderer = None
+        if render_mode is not None:  # refused here, not at the first render, without a display
+            self._renderer = GymRenderer(physics, render_mode, self.camera_name, *size)
 
         obs_spec = self.dm_env.observation_spec()
         self._keys = tuple(obs_spec)
-        low = np.concatenate([np.full(obs_spec[k].shape, _BOUNDS[k][0]) for k in self._keys])
-        high = np.concatenate([np.full(obs_spec[k].shape, _BOUNDS[k][1]) for k in self._keys])
-        self.observation_space = spaces.Box(
-            low.astype(np.float32), high.astype(np.float32), dtype=np.float32
-        )
-        self._low, self._high = self.observation_space.low, self.observation_space.high
+        self._images = frozenset(k for k in self._keys if np.dtype(obs_spec[k].dtype) == np.uint8)
+        if not self._images:  # vectors: one float32 Box, the spec's order
+            low = np.concatenate([np.full(obs_spec[k].shape, _BOUNDS[k][0]) for k in self._keys])
+            high = np.concatenate([np.full(obs_spec[k].shape, _BOUNDS[k][1]) for k in self._keys])
+            self.observation_space = spaces.Box(
+                low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+            )
+            self._low, self._high = self.observation_space.low, self.observation_space.high
+        else:  # images: a uint8 Box each, beside float32 Boxes of the vectors
+            boxes = {
+                k: spaces.Box(0, 255, obs_spec[k].shape, dtype=np.uint8)
+                if k in self._images
+                else spaces.Box(*_BOUNDS[k], obs_spec[k].shape, dtype=np.float32)
+                for k in self._keys
+            }
+            self.observation_space = boxes[self._keys[0]] if len(boxes) == 1 else spaces.Dict(boxes)
 
         n_dof = self.dm_env.action_spec().shape[0]
         self._n_dof = n_dof
@@ -168,18 +277,17 @@ class OdinGymEnv(gym.Env):
             self.levels = None
             self.action_space = spaces.Box(-1.0, 1.0, (n_dof,), dtype=np.float32)
         else:
-            self.levels = np.linspace(-1.0, 1.0, int(discrete_actions))
+            self.levels = np.linspace(-1.0, 1.0, discrete_actions)
             self.action_space = (
-                spaces.Discrete(int(discrete_actions))
+                spaces.Discrete(discrete_actions)
                 if n_dof == 1
-                else spaces.MultiDiscrete([int(discrete_actions)] * n_dof)
+                else spaces.MultiDiscrete([discrete_actions] * n_dof)
             )
 
         self._periods = 0
         self._return = 0.0
         self._replacement_pending = False
         self._needs_reset = True
-        self._renderer = None
         self._closed = False
 
     # ------------------------------------------------------------------ helpers
@@ -194,9 +302,19 @@ class OdinGymEnv(gym.Env):
         task's pending re-placement)."""
         return not self._replacement_pending
 
-    def _observation(self, observation: dict) -> np.ndarray:
-        flat = np.concatenate([np.asarray(observation[k], dtype=float).ravel() for k in self._keys])
-        return np.clip(flat.astype(np.float32), self._low, self._high)
+    def _observation(self, observation: dict) -> np.ndarray | dict[str, np.ndarray]:
+        if not self._images:
+            flat = np.concatenate(
+                [np.asarray(observation[k], dtype=float).ravel() for k in self._keys]
+            )
+            return np.clip(flat.astype(np.float32), self._low, self._high)
+        parts = {
+            k: np.array(observation[k], dtype=np.uint8)
+            if k in self._images
+            else np.clip(np.asarray(observation[k], dtype=np.float32), *_BOUNDS[k])
+            for k in self._keys
+        }
+        return parts[self._keys[0]] if len(parts) == 1 else parts
 
     def _command(self, action: Any) -> np.ndarray:
         if self.levels is None:
@@ -254,6 +372,8 @@ class OdinGymEnv(gym.Env):
         self._needs_reset = False
         info = self._info(replaced=False, end_reason=None)
         info["fresh_start"] = fresh
+        if self.render_mode == "human":
+            self.render()
         return self._observation(time_step.observation), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -278,14 +398,15 @@ class OdinGymEnv(gym.Env):
         if fig11_end:
             info["fig11_episode_return"] = self._return
         observation = self._observation(time_step.observation)
+        if self.render_mode == "human":
+            self.render()
         return observation, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
+        """The frame of ``render_mode`` "rgb_array" or "depth_array"; None for "human" (the
+        viewer is updated) or no render mode."""
         if self._renderer is None:
-            width, height = self.render_size
-            self._renderer = CameraRenderer(self.dm_env.physics, CHASE_CAMERA, width, height)
+            return None
         return self._renderer.render()
 
     def close(self) -> None:

@@ -52,7 +52,8 @@ import mujoco
 import numpy as np
 
 from odin_mj.perception.camera import FOLLOW_DISTANCE_M
-from odin_mj.sim import names
+from odin_mj.sim import limits, names
+from odin_mj.sim.limits import check_int
 from odin_mj.sim.physics import OdinPhysics
 from odin_mj.sim.pool import interior_box
 from odin_mj.tasks.paths import HEADER, TARGET_RADIUS_M, TargetPath
@@ -427,9 +428,10 @@ def generate_paths(
     config: PathGenConfig | None = None,
     geometry: PoolGeometry | None = None,
 ) -> list[GeneratedPath]:
-    """``n`` paths of ``seed`` (indices 0..n-1)."""
-    if n < 1:
-        raise ValueError(f"the number of paths must be >= 1, got {n}")
+    """``n`` paths of ``seed`` (indices 0..n-1); ``n`` an integer in 1..``limits.PATHS``
+    (TypeError for another type, ValueError outside), checked before the first is drawn."""
+    check_int("the number of paths", n, 1, limits.PATHS)
+    check_int("seed", seed, 0)
     geometry = geometry or PoolGeometry.from_model()
     return [generate_path(seed, i, config, geometry) for i in range(n)]
 

@@ -44,12 +44,14 @@ mission's RMSE. The ``walls`` paths go closer and linger about twice as long.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from odin_mj.sim.files import read_regular
 from odin_mj.sim.pool import POOL_INTERIOR_BOUNDS
 
 #: Radius of the spherical target, metres: the default margin kept from every pool face.
@@ -67,7 +69,8 @@ _CLOSURE_TOL_M = 1e-9
 #: Most waypoints a path may have: the curve is checked at 200 samples a segment, so this bounds
 #: the check's memory (~0.2 GB) and time. The shipped paths have 11-15.
 MAX_WAYPOINTS = 10_000
-#: Largest path file read (bytes): 10 000 waypoints take well under 1 MB.
+#: Largest path file read (bytes): 10 000 waypoints take well under 1 MB; the shipped files are
+#: 180-217 bytes.
 MAX_FILE_BYTES = 10_000_000
 
 
@@ -141,23 +144,19 @@ class TargetPath:
 
         Raises:
             FileNotFoundError: the file does not exist (message holds the path).
-            ValueError: not a UTF-8 text file, too large, bad header, wrong column count,
+            ValueError: not a regular file (a folder, FIFO, device), not a UTF-8 text file,
+                too large, bad header, wrong column count,
                 non-numeric or non-finite value, or any check of ``from_waypoints`` failing.
         """
         path = Path(path)
-        if path.is_dir():
-            raise ValueError(f"target path {path} is a folder, not a t,x,y,z CSV file")
-        if not path.is_file():
+        try:  # a regular file only (not a folder, FIFO or device), at most MAX_FILE_BYTES
+            raw = read_regular(path, MAX_FILE_BYTES, "t,x,y,z CSV file")
+        except FileNotFoundError:
             raise FileNotFoundError(
                 f"target path file not found: {path} (shipped paths: {', '.join(SHIPPED_PATHS)})"
-            )
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise ValueError(
-                f"{path}: {path.stat().st_size} bytes is too large for a path file "
-                f"(at most {MAX_FILE_BYTES} bytes, {MAX_WAYPOINTS} waypoints)"
-            )
+            ) from None
         try:
-            rows, labels = cls._read_rows(path)
+            rows, labels = cls._read_rows(path, raw.decode("utf-8-sig"))
         except UnicodeDecodeError:
             raise ValueError(f"{path}: not a UTF-8 text file (a t,x,y,z CSV is expected)") from None
         except csv.Error as exc:
@@ -166,10 +165,10 @@ class TargetPath:
         return cls._validated(array, labels, bounds, margin_m, max_speed, source=str(path))
 
     @staticmethod
-    def _read_rows(path: Path) -> tuple[list[list[float]], list[str]]:
+    def _read_rows(path: Path, text: str) -> tuple[list[list[float]], list[str]]:
         rows: list[list[float]] = []
         labels: list[str] = []
-        with path.open(newline="", encoding="utf-8-sig") as fh:
+        with io.StringIO(text, newline="") as fh:
             reader = csv.reader(fh)
             header = next(reader, None)
             if header is None or tuple(c.strip() for c in header) != HEADER:

@@ -38,6 +38,8 @@ from odin_mj.sim.names import POOL_XML
 __all__ = [
     "AVOID",
     "FOLLOW",
+    "FOLLOW_PIXELS",
+    "FOLLOW_PIXELS_SONAR",
     "FOLLOW_X",
     "GYMNASIUM_ENTRY_POINT",
     "GYMNASIUM_NAMESPACE",
@@ -70,7 +72,8 @@ class TaskSpec:
     model: str | Path = POOL_XML  #: the MJCF scene the physics loads
     #: dm_control's episode limit (s of simulated time since the last reset).
     time_limit: float = 600.0
-    #: A Gymnasium (Fig. 11) episode, in behavior periods, from a fresh start.
+    #: A Gymnasium (Fig. 11) episode, in behavior periods, from a fresh start (and the
+    #: Gymnasium id's ``max_episode_steps``).
     periods_per_episode: int = 600
     #: The Gymnasium name (``odin_mj/<name>-v<version>``), or None: no Gymnasium id.
     gymnasium_name: str | None = None
@@ -145,10 +148,13 @@ def register_gymnasium(gymnasium: ModuleType) -> None:
     for spec in _TASKS.values():
         env_id = spec.gymnasium_id
         if env_id is not None and env_id not in gymnasium.registry:
+            # TimeLimit's count starts again at every reset, a re-placement's included, so it
+            # never ends an episode before the environment's own end at periods_per_episode.
             gymnasium.register(
                 id=env_id,
                 entry_point=GYMNASIUM_ENTRY_POINT,
                 kwargs={"task": spec.name, "domain": spec.domain},
+                max_episode_steps=spec.periods_per_episode,
             )
 
 
@@ -186,6 +192,27 @@ FOLLOW_X = register_task(
         time_limit=1000.0,
         periods_per_episode=1000,
         gymnasium_name="FollowX",
+    )
+)
+#: ``follow`` observed through the onboard camera: the image alone, and the image beside the
+#: eight sonar ranges (``odin_mj.tasks.pixels``). Unlisted: the suite's tables hold the tasks
+#: with vector observations (dm_control's suite tests), but ``suite.load`` builds these by name.
+FOLLOW_PIXELS = register_task(
+    TaskSpec(
+        "odin",
+        "follow_pixels",
+        "odin_mj.tasks.pixels:FollowPixels",
+        gymnasium_name="FollowPixels",
+        listed=False,
+    )
+)
+FOLLOW_PIXELS_SONAR = register_task(
+    TaskSpec(
+        "odin",
+        "follow_pixels_sonar",
+        "odin_mj.tasks.pixels:FollowPixelsSonar",
+        gymnasium_name="FollowPixelsSonar",
+        listed=False,
     )
 )
 #: Obstacle avoidance alone (odin-mj train obstacle-avoidance): random starts in the pool.

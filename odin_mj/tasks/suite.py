@@ -50,6 +50,7 @@ from odin_mj.behavior.agent import WEIGHTS_DIR, load_agent
 from odin_mj.perception.camera import TargetState
 from odin_mj.perception.pipeline import Percept
 from odin_mj.perception.sonar import ObstacleState
+from odin_mj.sim.limits import WrongType, check_bool
 from odin_mj.tasks.environment import make_task_environment
 from odin_mj.tasks.faults import Faults
 from odin_mj.tasks.follow import Follow, FollowX
@@ -148,7 +149,18 @@ def load(
     environment_kwargs={"flat_observation": True})``. ``task_kwargs`` go to
     ``make_task_environment`` (``random``, ``config``, ``time_limit``, ``seed``, and the task
     class's own, e.g. ``path`` or ``own_velocity``), ``environment_kwargs`` to
-    ``control.Environment``; ``faults`` are added to the task's settings."""
+    ``control.Environment``; ``faults`` are added to the task's settings. Every argument is
+    checked before anything is built: a wrong type raises a ``TypeError``
+    (``odin_mj.sim.limits.WrongType``: a str "5" where an integer is expected, a float 2.7, a
+    bool where a number is; nothing is coerced), a bad value (NaN, an infinity where one
+    means nothing, a negative seed) a ``ValueError`` (``make_task_environment``)."""
+    for name, value in (("domain_name", domain_name), ("task_name", task_name)):
+        if not isinstance(value, str):
+            raise WrongType(f"{name} must be a str, got {type(value).__name__} {value!r}")
+    for name, value in (("task_kwargs", task_kwargs), ("environment_kwargs", environment_kwargs)):
+        if value is not None and not isinstance(value, Mapping):
+            raise WrongType(f"{name} must be a dict, got {type(value).__name__}")
+    check_bool("visualize_reward", visualize_reward)
     spec = task_spec(domain_name, task_name)
     env = make_task_environment(
         spec, faults=faults, environment_kwargs=environment_kwargs, **dict(task_kwargs or {})
