@@ -300,15 +300,23 @@ _QUICK["bench_training"] = {"iterations": 5}
 def bench_mission_memory(seconds: int = 120) -> dict:
     """Peak resident memory (MB) of `odin-mj mission` with its video, in a fresh process.
 
-    A child process, so that what this process has already loaded does not count; its
-    `ru_maxrss` after a `seconds`-long mission that writes every output (log, figures, MP4).
-    The log and the frames are streamed (apps/missionlog.py, sim/render.py's Mp4Writer), so
-    the figure does not grow with the mission's length."""
+    A child process, so that what this process has already loaded does not count; its peak
+    after a `seconds`-long mission that writes every output (log, figures, MP4): the
+    ``VmHWM`` of /proc/self/status on Linux, which belongs to the child's own address space
+    (``ru_maxrss`` keeps the high-water mark of the process it was forked from across the
+    exec, so a large parent would count), else ``ru_maxrss``. The log and the frames are
+    streamed (apps/missionlog.py, sim/render.py's Mp4Writer), so the figure does not grow with
+    the mission's length."""
     child = (
         "import json, resource, sys\n"
         "from odin_mj.apps.mission import run_mission\n"
         "run_mission(float(sys.argv[1]), out=sys.argv[2], video=True, progress=False)\n"
-        "print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))\n"
+        "try:\n"
+        "    status = open('/proc/self/status').read().split('VmHWM:')[1]\n"
+        "    peak_kb = int(status.split()[0])\n"
+        "except (OSError, IndexError, ValueError):\n"
+        "    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "print(json.dumps(peak_kb))\n"
     )
     with tempfile.TemporaryDirectory(prefix="odin-mj-bench-") as tmp:
         done = subprocess.run(
