@@ -41,10 +41,10 @@ def check_environment() -> None:
     [0, MAX_THREADS].
 
     Checked when MuJoCo is first imported after the package (``_CheckBeforeMujoco``) and when
-    the command line starts (``odin_mj.cli.options.Parser``, exit status 2), not at
-    ``import odin_mj``: the learning core, the behaviors and ``odin-mj --help`` never render
-    and keep working. OMP_NUM_THREADS and MKL_NUM_THREADS are neither read nor set here
-    (numpy's BLAS reads them itself)."""
+    the command line starts (``odin_mj.cli.main``, exit status 2), not at
+    ``import odin_mj``: the learning core and the behaviors never render and keep working.
+    OMP_NUM_THREADS and MKL_NUM_THREADS are neither read nor set here (numpy's BLAS reads them
+    itself)."""
     gl = _os.environ.get("MUJOCO_GL", "egl")
     if gl not in GL_BACKENDS:
         raise ValueError(

@@ -119,6 +119,15 @@ def _sigterm_as_interrupt(received: list[int]):
 def main(argv: list[str] | None = None) -> int:
     """Run `odin-mj` with `argv` (default: the process's arguments); return the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    # The environment the simulator reads, once, before any command's module (and so MuJoCo,
+    # which refuses a bad MUJOCO_GL at its import with a traceback) is imported. Every command
+    # is refused alike, even `figures`, which renders nothing: the environment is wrong for the
+    # program as a whole.
+    try:
+        odin_mj.check_environment()
+    except ValueError as exc:
+        print(f"odin-mj: error: {one_line(exc)}", file=sys.stderr)
+        return 2
     command = _command_in(argv)
     parser = build_parser(only=() if command is None else (command,))
     args, extra = parser.parse_known_args(argv)

@@ -27,7 +27,6 @@ import json
 import math
 import sys
 
-import odin_mj
 from odin_mj.sim import limits
 from odin_mj.sim.limits import Cap
 
@@ -58,20 +57,7 @@ class Parser(argparse.ArgumentParser):
     """argparse with errors on one line (`odin-mj <command>: error: <message>`, status 2), and
     every option's default at the end of its help: "(default: ...)" is appended to each option
     added with a default other than None; an option whose default is None says in its own help
-    what happens without it.
-
-    Making one checks the environment the simulator reads (``odin_mj.check_environment``): a
-    bad MUJOCO_GL or thread count ends the command here, with status 2 and one line, before
-    any command's module (and so MuJoCo, which refuses a bad MUJOCO_GL at its import with a
-    traceback) is imported. Every command is refused alike, even `figures`, which renders
-    nothing: the environment is wrong for the program as a whole."""
-
-    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003
-        super().__init__(*args, **kwargs)
-        try:
-            odin_mj.check_environment()
-        except ValueError as exc:
-            self.error(str(exc))
+    what happens without it."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {one_line(message)}\n")

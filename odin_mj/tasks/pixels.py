@@ -23,6 +23,7 @@ name; they are not in the suite's listed tables, whose observations are vectors.
 from __future__ import annotations
 
 import collections
+from typing import Any
 
 import numpy as np
 from dm_env import specs
@@ -31,7 +32,6 @@ from odin_mj.sim.names import N_SONARS
 from odin_mj.sim.physics import SONAR_ECHO_LIMIT_M
 from odin_mj.tasks.follow import Follow
 from odin_mj.tasks.mission import MissionConfig
-from odin_mj.tasks.paths import TargetPath
 
 __all__ = ["IMAGE_KEY", "SONAR_KEY", "FollowPixels", "FollowPixelsSonar"]
 
@@ -44,18 +44,11 @@ SONAR_KEY = "sonar"
 class FollowPixels(Follow):
     """``Follow`` observed through the onboard camera alone (module docstring)."""
 
-    def __init__(
-        self,
-        config: MissionConfig,
-        path: TargetPath | None = None,
-        seed: int = 0,
-        random: int | np.random.RandomState | None = None,
-        path_time0: float | None = None,
-        normalize_reward: bool = False,
-    ) -> None:
+    def __init__(self, config: MissionConfig, *args: Any, **kwargs: Any) -> None:
+        """``Follow``'s arguments; the perception must render the camera."""
         if config.perception.ground_truth:
             raise ValueError("a pixel task needs the camera: the perception's ground_truth is on")
-        super().__init__(config, path, seed, random, path_time0, normalize_reward)
+        super().__init__(config, *args, **kwargs)
         perception = config.perception
         self.image_shape = (perception.camera_height, perception.camera_width, 3)
 
