@@ -157,8 +157,10 @@ def run_mission(
         metrics.update(
             wall_time_s=wall, seed=seed, target_path=target_path, config=config.to_dict()
         )
-        metrics["provenance"] = provenance(seed=seed)
         if out is not None:
+            # What made the file (three git calls, ~30 ms: not paid by the benchmark's and
+            # compare's missions, whose own outputs carry one record for all of them).
+            metrics["provenance"] = provenance(seed=seed)
             # Every file atomically, metrics.json last: its presence means a finished run.
             with atomic_open(out / "log.json") as fh:
                 log.write_json(fh)
