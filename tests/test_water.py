@@ -301,7 +301,7 @@ def test_water_option_reaches_the_mission_and_the_benchmark():
 
     def config(args):  # noqa: ANN001, ANN202
         make = mission_config if args.command == "mission" else benchmark_config
-        return camera_options(make(args), args.water, args.target_gate)
+        return camera_options(make(args), args)
 
     parser = build_parser(only=("mission", "benchmark", "detector"))
     args = parser.parse_args(["mission", "--water", "turbid"])
@@ -314,6 +314,10 @@ def test_water_option_reaches_the_mission_and_the_benchmark():
     assert config(args).perception == PerceptionConfig(water="dim", target_gate=True)
     args = parser.parse_args(["mission", "--target-gate"])
     assert config(args).perception == PerceptionConfig(target_gate=True)
+    args = parser.parse_args(["benchmark", "--water", "pool", "--water-restoration"])
+    assert config(args).perception == PerceptionConfig(water="pool", water_restoration=True)
+    args = parser.parse_args(["detector", "--water-restoration", "--levels", "pool"])
+    assert args.water_restoration and args.levels == ("pool",)
     with pytest.raises(SystemExit):
         parser.parse_args(["benchmark", "--water", "muddy"])
     with pytest.raises(SystemExit):

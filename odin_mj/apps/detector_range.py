@@ -60,6 +60,8 @@ class RangeRecipe:
     seed: int = 2026  #: the placements' seed
     levels: tuple[str, ...] = tuple(WATER_LEVELS)  #: water levels, lightest first
     gate_px: float = 3.0  #: a detection this near the true projection (or the radius) is a hit
+    #: the detector undoes the water's colour cast (``PerceptionConfig.water_restoration``)
+    restoration: bool = False
 
     def __post_init__(self) -> None:
         ranges = tuple(self.ranges_m)
@@ -76,6 +78,8 @@ class RangeRecipe:
             raise ValueError("levels must name at least one water level")
         for level in self.levels:
             water_level(level)
+        if not isinstance(self.restoration, bool):
+            raise ValueError(f"restoration must be a bool, got {self.restoration!r}")
         if not 0.0 < self.gate_px < math.inf:
             raise ValueError(f"gate_px must be finite and > 0, got {self.gate_px}")
 
@@ -145,7 +149,9 @@ def placements(recipe: RangeRecipe, physics: OdinPhysics, width: int, height: in
 def _level_curve(
     recipe: RangeRecipe, level: str, physics: OdinPhysics, where: dict, bar: tqdm | None
 ) -> dict:
-    perception = Perception(physics, PerceptionConfig(water=level))
+    perception = Perception(
+        physics, PerceptionConfig(water=level, water_restoration=recipe.restoration)
+    )
     bins = []
     try:
         _set_vehicle(physics, np.array(VEHICLE_POSITION_WORLD), math.pi / 2, 0.0)

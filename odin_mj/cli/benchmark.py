@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         progress=not args.no_progress,
         target_lost=target_lost(args),
-        config=camera_options(benchmark_config(args), args.water, args.target_gate),
+        config=camera_options(benchmark_config(args), args),
         batch=args.batch,
         obstacles=args.obstacles,
     )

@@ -48,6 +48,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=recipe.seed,
         help="seed of the target's placements (the same at every level)",
     )
+    parser.add_argument(
+        "--water-restoration",
+        action="store_true",
+        help="undo the water's colour cast before the segmentation (docs/water.md, "
+        "Restoration; default: off, the frame as it is)",
+    )
     add_out(parser, "runs/detector", "detector_range.json, detector_range.png")
     add_no_progress(parser)
 
@@ -59,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         absent=args.absent,
         seed=args.placement_seed,
         levels=levels,
+        restoration=args.water_restoration,
     )
     result = run_detector_range(args.out, recipe, progress=not args.no_progress)
     for level, curve in result["levels"].items():

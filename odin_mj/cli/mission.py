@@ -56,20 +56,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def camera_options(
-    config: MissionConfig | None, water: str, target_gate: bool
-) -> MissionConfig | None:
-    """`config` (None: the paper's pool) with the camera in water level `water` and the
-    tracker's gate on if `target_gate`; "clear" and no gate leave it as it is."""
-    if water == "clear" and not target_gate:
+def camera_options(config: MissionConfig | None, args: argparse.Namespace) -> MissionConfig | None:
+    """`config` (None: the paper's pool) with the camera options of `args`: the water level
+    (``--water``), the restoration of its colour cast (``--water-restoration``) and the
+    tracker's gate (``--target-gate``); none of them leaves `config` as it is."""
+    if args.water == "clear" and not (args.target_gate or args.water_restoration):
         return config
     config = config or MissionConfig()
-    perception = dataclasses.replace(config.perception.in_water(water), target_gate=target_gate)
+    perception = dataclasses.replace(
+        config.perception.in_water(args.water),
+        target_gate=args.target_gate,
+        water_restoration=args.water_restoration,
+    )
     return dataclasses.replace(config, perception=perception)
 
 
 def run(args: argparse.Namespace) -> int:
-    config = camera_options(mission_config(args), args.water, args.target_gate)
+    config = camera_options(mission_config(args), args)
     if not args.no_video:
         check_video_tools()
     if args.rerun is not None:

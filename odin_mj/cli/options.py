@@ -299,6 +299,13 @@ def add_water(parser: argparse.ArgumentParser, levels: Iterable[str]) -> None:
         "light level (docs/water.md); clear is the paper's ideal pool; a level other than "
         "clear replaces --realistic-sensors' camera turbidity",
     )
+    parser.add_argument(
+        "--water-restoration",
+        action="store_true",
+        help="undo the water's colour cast before the detector's colour segmentation, at a "
+        "ladder of ranges checked against each blob's size (docs/water.md, Restoration); "
+        "nothing to undo in clear water (default: off, the frame as it is)",
+    )
 
 
 def add_target_gate(parser: argparse.ArgumentParser) -> None:

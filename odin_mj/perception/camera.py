@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from odin_mj.perception.restore import WaterRestoration
 from odin_mj.sim.values import frozen_array as _frozen
 
 #: Where the target should sit in the body frame: 5 m ahead on the optical axis (section IV).
@@ -152,6 +153,13 @@ def _solve_cone(k: float, g: float) -> tuple[float, float]:
     return s, q
 
 
+def _overlap(a: Detection, b: Detection) -> bool:
+    """Whether two blobs' discs overlap (centroids nearer than the sum of their radii)."""
+    du = a.centroid_px[0] - b.centroid_px[0]
+    dv = a.centroid_px[1] - b.centroid_px[1]
+    return math.hypot(du, dv) < a.radius_px + b.radius_px
+
+
 class TargetDetector:
     """Colour-blob detector that turns one RGB frame into a body-frame target position.
 
@@ -189,6 +197,7 @@ class TargetDetector:
         height: int,
         target_radius_m: float,
         size_calibration: float = 1.0,
+        restoration: WaterRestoration | None = None,
         **colour_config: object,
     ) -> None:
         """Args:
@@ -197,6 +206,8 @@ class TargetDetector:
         height: image height, pixels.
         target_radius_m: radius of the spherical target, metres.
         size_calibration: multiplicative factor on the apparent radius, dimensionless.
+        restoration: the water's colour cast undone before the segmentation, at a ladder of
+            ranges (``odin_mj.perception.restore``); None: the frame as it is.
         **colour_config: fields of ``ColourConfig`` (thresholds), e.g. ``min_area_px=10``.
         """
         if not 0.0 < fovy_deg < 180.0:
@@ -212,6 +223,9 @@ class TargetDetector:
         self.height = int(height)
         self.target_radius_m = float(target_radius_m)
         self.size_calibration = float(size_calibration)
+        if restoration is not None and not isinstance(restoration, WaterRestoration):
+            raise TypeError(f"restoration must be a WaterRestoration, got {restoration!r}")
+        self.restoration = restoration
         self.colour = ColourConfig(**colour_config)  # type: ignore[arg-type]
         self.focal_px = (self.height / 2.0) / math.tan(math.radians(self.fovy_deg) / 2.0)
         self.principal_px = (self.width / 2.0, self.height / 2.0)
@@ -223,11 +237,15 @@ class TargetDetector:
     def mask(self, rgb: np.ndarray) -> np.ndarray:
         """Binary target-colour mask (HxW uint8, 255 = target colour) after the closing."""
         self._check_frame(rgb)
+        return self._mask(rgb)
+
+    def _mask(self, rgb: np.ndarray, min_saturation: int | None = None) -> np.ndarray:
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         c = self.colour
+        saturation = c.min_saturation if min_saturation is None else min_saturation
         mask = None  # the union of the hue intervals' masks
         for low, high in c.hue_ranges:
-            part = cv2.inRange(hsv, (low, c.min_saturation, c.min_value), (high, 255, 255))
+            part = cv2.inRange(hsv, (low, saturation, c.min_value), (high, 255, 255))
             mask = part if mask is None else cv2.bitwise_or(mask, part)
         if self._kernel is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._kernel)
@@ -248,8 +266,42 @@ class TargetDetector:
     def candidates(self, rgb: np.ndarray) -> Iterator[Detection]:
         """Every blob reaching ``min_area_px`` as a ``Detection``, the largest first (ties in
         labelling order: ``detect``'s pick first), each built when drawn (lazily: a bad frame
-        raises at the first draw); ``odin_mj.perception.gating`` chooses among them."""
-        mask = self.mask(rgb)
+        raises at the first draw); ``odin_mj.perception.gating`` chooses among them. With a
+        ``restoration``, the blobs of the frame restored at each rung whose own range falls in
+        that rung's band (``odin_mj.perception.restore``), one per place (the largest kept
+        where two overlap), the largest first."""
+        if self.restoration is None:
+            yield from self._blobs(self.mask(rgb))
+            return
+        self._check_frame(rgb)
+        found: list[Detection] = []
+        rest = self.restoration
+        saturation = max(rest.min_saturation, self.colour.min_saturation)
+        below = None  # the mask of the rung below
+        for rung in range(len(rest.ranges_m)):
+            mask = self._mask(rest.restored(rgb, rung), saturation)
+            for det in self._blobs(mask):
+                # The near face of the sphere, where its pixels' rays end, picks the rung; and
+                # restored a rung short the target is still its colour at its centre, which a
+                # surface nearer than the rung, turned red only by over-correction, is not.
+                if rest.rung_of(det.range_m - self.target_radius_m) != rung:
+                    continue
+                u, v = (
+                    min(int(x), n - 1)
+                    for x, n in zip(det.centroid_px, mask.shape[::-1], strict=True)
+                )
+                if below is None or below[v, u]:
+                    found.append(det)
+            below = mask
+        found.sort(key=lambda d: -d.pixel_area)  # stable: rung order among equals
+        kept: list[Detection] = []
+        for det in found:
+            if not any(_overlap(det, other) for other in kept):
+                kept.append(det)
+        yield from kept
+
+    def _blobs(self, mask: np.ndarray) -> Iterator[Detection]:
+        """The blobs of a target-colour mask (``candidates``), the largest first."""
         # The blobs are labelled inside the box holding every target-coloured pixel, its
         # corner moved to even coordinates: the labelling scans the image in 2 x 2 blocks, so
         # on the same block grid it finds the same blobs in the same order (which breaks ties

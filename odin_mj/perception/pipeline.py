@@ -30,6 +30,7 @@ from odin_mj.perception.camera import (
     target_state,
 )
 from odin_mj.perception.gating import DEFAULT_GATE, TrackFrame
+from odin_mj.perception.restore import WaterRestoration
 from odin_mj.perception.sonar import ObstacleState, SonarGeometry, SonarNoise
 from odin_mj.perception.tracker import AlphaBetaFilter, TrackerConfig
 from odin_mj.perception.water import WATER_LEVELS, WaterLevel, water_attenuation, water_level
@@ -91,11 +92,17 @@ class PerceptionConfig:
     #: the target on the vehicle) its outline falls into fragments, which the gate rejects
     #: and the detector took (10 of Fig. 11's 13 trials change, measured).
     target_gate: bool = False
+    #: Undo the water's colour cast before the colour segmentation, at a ladder of ranges
+    #: checked against each blob's size (``odin_mj.perception.restore``; the water's
+    #: coefficients taken as calibrated, docs/water.md). Nothing to undo in "clear" water:
+    #: there it changes nothing. Off: the paper's detector on the frame as it is.
+    water_restoration: bool = False
 
     def __post_init__(self) -> None:
         water_level(self.water)  # ValueError naming the levels
-        if not isinstance(self.target_gate, bool):
-            raise TypeError(f"target_gate must be a bool, got {self.target_gate!r}")
+        for name in ("target_gate", "water_restoration"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if self.water != "clear" and self.camera_turbidity > 0:
             raise ValueError(
                 f"water {self.water!r} and camera_turbidity {self.camera_turbidity} both model "
@@ -204,6 +211,11 @@ class Perception:
             height=config.camera_height,
             target_radius_m=float(model.geom_size[target_geom, 0]),
             size_calibration=config.size_calibration,
+            restoration=(
+                WaterRestoration(config.water_level)
+                if config.water_restoration and not config.water_level.is_clear
+                else None
+            ),
         )
         self.filter = AlphaBetaFilter(
             config.tracker.alpha,
