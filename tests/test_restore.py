@@ -49,7 +49,7 @@ def test_the_ladder_stops_where_the_gain_would_pass_the_limit():
 
 def test_rungs_take_the_ranges_nearest_them_in_ratio():
     rest = WaterRestoration(WATER_LEVELS["pool"], ranges_m=(1.0, 2.0, 4.0))
-    assert [rest.rung_of(r) for r in (0.1, 1.0, 1.41, 1.42, 2.0, 2.82, 2.83, 4.0, 50.0)] == [
+    assert [rest.rung_of(r) for r in (0.1, 1.0, 1.41, 1.42, 2.0, 2.82, 2.83, 4.0, 5.65, 5.66)] == [
         0,
         0,
         0,
@@ -59,6 +59,7 @@ def test_rungs_take_the_ranges_nearest_them_in_ratio():
         2,
         2,
         2,
+        -1,
     ]
 
 

@@ -160,6 +160,20 @@ def _overlap(a: Detection, b: Detection) -> bool:
     return math.hypot(du, dv) < a.radius_px + b.radius_px
 
 
+def _kept_below(det: Detection, mask: np.ndarray, below: np.ndarray) -> bool:
+    """Whether at least half the target-colour pixels of `mask` in the square of side twice
+    the blob's radius about its centroid are of the target's colour in `below` too (the
+    square, not the centroid alone: a blob bitten by a highlight at its rim is a crescent whose
+    centroid lies outside it)."""
+    u, v = det.centroid_px
+    r = max(det.radius_px, 1.0)
+    h, w = mask.shape
+    x0, x1 = max(0, int(u - r)), min(w, int(math.ceil(u + r)))
+    y0, y1 = max(0, int(v - r)), min(h, int(math.ceil(v + r)))
+    here = cv2.countNonZero(mask[y0:y1, x0:x1])
+    return here > 0 and 2 * cv2.countNonZero(cv2.bitwise_and(mask, below)[y0:y1, x0:x1]) >= here
+
+
 class TargetDetector:
     """Colour-blob detector that turns one RGB frame into a body-frame target position.
 
@@ -282,15 +296,11 @@ class TargetDetector:
             mask = self._mask(rest.restored(rgb, rung), saturation)
             for det in self._blobs(mask):
                 # The near face of the sphere, where its pixels' rays end, picks the rung; and
-                # restored a rung short the target is still its colour at its centre, which a
-                # surface nearer than the rung, turned red only by over-correction, is not.
+                # restored a rung short the target is still mostly its colour, which a surface
+                # nearer than the rung, turned red only by over-correction, is not.
                 if rest.rung_of(det.range_m - self.target_radius_m) != rung:
                     continue
-                u, v = (
-                    min(int(x), n - 1)
-                    for x, n in zip(det.centroid_px, mask.shape[::-1], strict=True)
-                )
-                if below is None or below[v, u]:
+                if below is None or _kept_below(det, mask, below):
                     found.append(det)
             below = mask
         found.sort(key=lambda d: -d.pixel_area)  # stable: rung order among equals

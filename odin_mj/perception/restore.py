@@ -100,14 +100,19 @@ class WaterRestoration:
             restored = (values - veil * (1.0 - t)) / t  # (256, 3)
             luts.append(np.clip(np.rint(restored), 0, 255).astype(np.uint8)[:, None, :])
         self.luts = np.stack(luts)
-        # Rung k takes the ranges between the geometric midpoints to its neighbours.
+        # Rung k takes the ranges between the geometric midpoints to its neighbours; the last
+        # as far beyond it as its midpoint below (a blob farther than that is not restored by
+        # any rung: the ladder stops where the gain would pass its limit).
         mids = np.sqrt(r[1:] * r[:-1])
-        self._edges = np.concatenate([[0.0], mids, [math.inf]])
+        top = r[-1] * (r[-1] / mids[-1] if mids.size else 2.0**0.125)
+        self._edges = np.concatenate([[0.0], mids, [top]])
 
     def restored(self, rgb: np.ndarray, rung: int) -> np.ndarray:
         """Frame `rgb` (H x W x 3 uint8) restored as if all of it lay at rung `rung`'s range."""
         return cv2.LUT(rgb, self.luts[rung])
 
     def rung_of(self, range_m: float) -> int:
-        """The rung whose band holds `range_m` (m): the nearest rung in ratio."""
-        return int(np.searchsorted(self._edges, range_m, side="right") - 1)
+        """The rung whose band holds `range_m` (m), the nearest rung in ratio; -1 beyond the
+        last rung's band."""
+        k = int(np.searchsorted(self._edges, range_m, side="right") - 1)
+        return k if k < len(self.ranges_m) else -1
