@@ -157,3 +157,50 @@ def test_noise_off_is_identity_and_full_dropout_is_blind() -> None:
     assert np.all(np.isinf(SonarNoise(0.0, 1.0, rng).apply(ranges)))
     with pytest.raises(ValueError):
         SonarNoise(-0.1, 0.0, rng)
+
+
+# -- the "unexplained" rule for the 45-degree beams (docs/obstacles.md) ------------------------
+
+
+def test_a_pillar_seen_by_a_diagonal_alone_enters_both_axes() -> None:
+    s = _state(_scan(front_left=1.0), diagonals="unexplained")
+    p = (0.3 + 1.0) * C  # the return's point, (p, p, 0)
+    np.testing.assert_allclose(s.centre, [p, p, 4.0])
+    right = _state(_scan(front_right=1.0), diagonals="unexplained")
+    np.testing.assert_allclose(right.centre, [p, -p, 4.0])
+    # As built, the same return moves the activation and no axis.
+    np.testing.assert_allclose(_state(_scan(front_left=1.0)).centre, [4.0, 4.0, 4.0])
+    assert s.activation == _state(_scan(front_left=1.0)).activation
+
+
+@pytest.mark.parametrize("turn_deg", [-30.0, -10.0, 0.0, 10.0, 30.0])
+def test_a_wall_met_by_a_diagonal_stays_the_wall_it_is(turn_deg: float) -> None:
+    # A side wall 2.3 m to the left, turned by psi: its points n . q = 2.3, n = (sin, cos).
+    psi = math.radians(turn_deg)
+    n = np.array([math.sin(psi), math.cos(psi), 0.0])
+
+    def hit(beam: int) -> float:
+        return (2.3 - n @ ORIGINS[beam]) / (n @ DIRECTIONS[beam])
+
+    s = _state(_scan(left=hit(2), front_left=hit(6)), diagonals="unexplained")
+    as_built = _state(_scan(left=hit(2), front_left=hit(6)))
+    np.testing.assert_array_equal(s.centre, as_built.centre)
+    assert s.centre[0] == 4.0  # not an obstacle ahead
+    # A front wall met by the front-right beam: the front beam explains it, no y.
+    front = _state(_scan(front=2.0, front_right=DIAG_TO_WALL_AT_2_3), diagonals="unexplained")
+    np.testing.assert_allclose(front.centre, [2.3, 4.0, 4.0])
+
+
+def test_a_pillar_nearer_than_the_side_wall_enters_the_axis_ahead() -> None:
+    # The left beam sees a wall 3.5 m away; the diagonal a pillar at 1 m: not one wall.
+    s = _state(_scan(left=3.2, front_left=1.0), diagonals="unexplained")
+    p = 1.3 * C
+    np.testing.assert_allclose(s.centre, [p, p, 4.0])
+    # The nearer of the axis's own return and the diagonal's is kept.
+    t = _state(_scan(front=0.2, front_left=1.0), diagonals="unexplained")
+    np.testing.assert_allclose(t.centre[0], 0.5)
+
+
+def test_an_unknown_diagonal_rule_is_refused() -> None:
+    with pytest.raises(ValueError, match="diagonals"):
+        _state(_scan(front=1.0), diagonals="both")

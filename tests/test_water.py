@@ -297,11 +297,11 @@ def test_recall_curve_on_a_tiny_grid():
 def test_water_option_reaches_the_mission_and_the_benchmark():
     from odin_mj.cli import build_parser
     from odin_mj.cli.faults import benchmark_config, mission_config
-    from odin_mj.cli.mission import camera_options
+    from odin_mj.cli.mission import perception_options
 
     def config(args):  # noqa: ANN001, ANN202
         make = mission_config if args.command == "mission" else benchmark_config
-        return camera_options(make(args), args)
+        return perception_options(make(args), args)
 
     parser = build_parser(only=("mission", "benchmark", "detector"))
     args = parser.parse_args(["mission", "--water", "turbid"])

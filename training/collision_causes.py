@@ -29,6 +29,7 @@ lockstep; a rerun whose contact count differs from the benchmark's is reported a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -41,6 +42,7 @@ import numpy as np
 from odin_mj.apps.mission_geometry import cruise_start_time
 from odin_mj.apps.provenance import provenance
 from odin_mj.behavior.agent import WEIGHTS_DIR, load_agent
+from odin_mj.perception.pipeline import PerceptionConfig
 from odin_mj.sim import names
 from odin_mj.tasks.environment import make_task_environment
 from odin_mj.tasks.lockstep import run_periods_lockstep
@@ -144,6 +146,28 @@ def classify(rows: list[dict], touch: float, window: int) -> list[dict]:
     return sorted(events, key=lambda e: e["t"])
 
 
+def _mission_config(saved: dict | None) -> MissionConfig:
+    """The benchmark's mission config (``settings["mission_config"]``, None: the default): the
+    default with the saved perception's plain switches (water, gate, sonar rule...); anything
+    else that differs from the default ends the run (not supported here)."""
+    cfg = MissionConfig()
+    if saved is None:
+        return cfg
+    fields = {f.name for f in dataclasses.fields(PerceptionConfig)}
+    plain = {
+        k: v
+        for k, v in saved.get("perception", {}).items()
+        if k in fields and isinstance(v, (str, bool, int, float))
+    }
+    cfg = replace(cfg, perception=replace(cfg.perception, **plain))
+    if json.loads(json.dumps(cfg.to_dict())) != json.loads(json.dumps(saved)):
+        sys.exit(
+            "the benchmark's mission config differs from the default beyond perception "
+            "switches: not supported here"
+        )
+    return cfg
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("benchmark", type=Path, help="a finished obstacle benchmark's folder")
@@ -165,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     n = int(round(settings["seconds"] / MissionConfig().period_s))
     for run in runs:
         agent = load_agent(weights or WEIGHTS_DIR, a.coordinator)
-        cfg = MissionConfig()
+        cfg = _mission_config(settings.get("mission_config"))
         cfg = replace(
             cfg,
             target_path=settings["path_files"][run["path"]],

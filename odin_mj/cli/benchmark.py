@@ -13,7 +13,7 @@ from odin_mj.cli.faults import (
     check_mission_seconds,
     target_lost,
 )
-from odin_mj.cli.mission import camera_options
+from odin_mj.cli.mission import perception_options
 from odin_mj.cli.options import (
     add_batch,
     add_mission_seconds,
@@ -21,6 +21,7 @@ from odin_mj.cli.options import (
     add_out,
     add_path_seed,
     add_seeds,
+    add_sonar_diagonals,
     add_target_gate,
     add_water,
     add_weights,
@@ -113,6 +114,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_saturation(parser)
     add_water(parser, WATER_LEVELS)
     add_target_gate(parser)
+    add_sonar_diagonals(parser)
     parser.add_argument(
         "--obstacles",
         type=obstacle_scenes,
@@ -139,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         progress=not args.no_progress,
         target_lost=target_lost(args),
-        config=camera_options(benchmark_config(args), args),
+        config=perception_options(benchmark_config(args), args),
         batch=args.batch,
         obstacles=args.obstacles,
     )

@@ -15,6 +15,7 @@ from odin_mj.cli.options import (
     add_no_video,
     add_out,
     add_seed,
+    add_sonar_diagonals,
     add_target_gate,
     add_water,
     add_weights,
@@ -42,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_mission_plant(parser)
     add_water(parser, WATER_LEVELS)
     add_target_gate(parser)
+    add_sonar_diagonals(parser)
     add_mission_seconds(parser)
     add_seed(parser, "the mission's seed: 0 starts at the path's t = 0, others at a random point")
     add_out(parser, "runs/mission", "metrics.json, Figs. 12-15, mission.mp4")
@@ -56,23 +58,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def camera_options(config: MissionConfig | None, args: argparse.Namespace) -> MissionConfig | None:
-    """`config` (None: the paper's pool) with the camera options of `args`: the water level
-    (``--water``), the restoration of its colour cast (``--water-restoration``) and the
-    tracker's gate (``--target-gate``); none of them leaves `config` as it is."""
-    if args.water == "clear" and not (args.target_gate or args.water_restoration):
+def perception_options(
+    config: MissionConfig | None, args: argparse.Namespace
+) -> MissionConfig | None:
+    """`config` (None: the paper's pool) with the perception options of `args`: the water
+    level (``--water``), the restoration of its colour cast (``--water-restoration``), the
+    tracker's gate (``--target-gate``) and the sonar's diagonals (``--sonar-diagonals``); none
+    of them leaves `config` as it is."""
+    changed = args.target_gate or args.water_restoration or args.sonar_diagonals != "activation"
+    if args.water == "clear" and not changed:
         return config
     config = config or MissionConfig()
     perception = dataclasses.replace(
         config.perception.in_water(args.water),
         target_gate=args.target_gate,
         water_restoration=args.water_restoration,
+        sonar_diagonals=args.sonar_diagonals,
     )
     return dataclasses.replace(config, perception=perception)
 
 
 def run(args: argparse.Namespace) -> int:
-    config = camera_options(mission_config(args), args)
+    config = perception_options(mission_config(args), args)
     if not args.no_video:
         check_video_tools()
     if args.rerun is not None:

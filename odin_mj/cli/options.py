@@ -28,6 +28,7 @@ import math
 import sys
 from collections.abc import Iterable
 
+from odin_mj.perception.sonar import DIAGONAL_RULES
 from odin_mj.sim import limits
 from odin_mj.sim.limits import Cap
 
@@ -305,6 +306,18 @@ def add_water(parser: argparse.ArgumentParser, levels: Iterable[str]) -> None:
         help="undo the water's colour cast before the detector's colour segmentation, at a "
         "ladder of ranges checked against each blob's size (docs/water.md, Restoration); "
         "nothing to undo in clear water (default: off, the frame as it is)",
+    )
+
+
+def add_sonar_diagonals(parser: argparse.ArgumentParser) -> None:
+    """``--sonar-diagonals``: ``PerceptionConfig.sonar_diagonals`` (docs/obstacles.md)."""
+    parser.add_argument(
+        "--sonar-diagonals",
+        choices=list(DIAGONAL_RULES),
+        default="activation",
+        help="Table I's codification of the 45-degree sonar beams: activation (as built: the "
+        "activation only) or unexplained (a return no axis beam explains as one wall also "
+        "enters the centre; docs/obstacles.md) (default: activation)",
     )
 
 

@@ -31,7 +31,7 @@ from odin_mj.perception.camera import (
 )
 from odin_mj.perception.gating import DEFAULT_GATE, TrackFrame
 from odin_mj.perception.restore import WaterRestoration
-from odin_mj.perception.sonar import ObstacleState, SonarGeometry, SonarNoise
+from odin_mj.perception.sonar import DIAGONAL_RULES, ObstacleState, SonarGeometry, SonarNoise
 from odin_mj.perception.tracker import AlphaBetaFilter, TrackerConfig
 from odin_mj.perception.water import WATER_LEVELS, WaterLevel, water_attenuation, water_level
 from odin_mj.sim import names
@@ -97,9 +97,18 @@ class PerceptionConfig:
     #: coefficients taken as calibrated, docs/water.md). Nothing to undo in "clear" water:
     #: there it changes nothing. Off: the paper's detector on the frame as it is.
     water_restoration: bool = False
+    #: Table I's codification of the 45-degree sonar beams (``sonar.DIAGONAL_RULES``):
+    #: "activation", as built, they feed the activation and no axis of the centre; "unexplained",
+    #: a return the neighbouring axis beam does not explain as one wall enters both axes it
+    #: looks along (docs/obstacles.md). The shipped weights were learnt with "activation".
+    sonar_diagonals: str = "activation"
 
     def __post_init__(self) -> None:
         water_level(self.water)  # ValueError naming the levels
+        if self.sonar_diagonals not in DIAGONAL_RULES:
+            raise ValueError(
+                f"sonar_diagonals must be one of {DIAGONAL_RULES}, got {self.sonar_diagonals!r}"
+            )
         for name in ("target_gate", "water_restoration"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -463,12 +472,15 @@ def sense_all(perceptions: Sequence[Perception], dts: Sequence[float]) -> list[P
     readings = [p._read(float(dt)) for p, dt in zip(perceptions, dts, strict=True)]
     groups: dict[tuple, list[int]] = {}
     for i, perception in enumerate(perceptions):
-        groups.setdefault(perception.sonar_geometry.key, []).append(i)
+        rule = perception.config.sonar_diagonals
+        groups.setdefault((perception.sonar_geometry.key, rule), []).append(i)
     obstacles: list[ObstacleState | None] = [None] * len(perceptions)
     for members in groups.values():
         geometry = perceptions[members[0]].sonar_geometry
         scans = np.stack([readings[i].obstacle_ranges for i in members])
-        for i, state in zip(members, geometry.obstacle_states(scans), strict=True):
+        rule = perceptions[members[0]].config.sonar_diagonals
+        states = geometry.obstacle_states(scans, diagonals=rule)
+        for i, state in zip(members, states, strict=True):
             obstacles[i] = state
     return [
         Percept(r.target, o, r.detection, r.ranges, r.frame, r.own_velocity)

@@ -22,6 +22,17 @@ OBSTACLE_RANGE_M = 4.0
 #: as an obstacle ahead, and in the mission the vehicle backed away from the target for as
 #: long as it ran along that wall (measured on the path now shipped as walls-holdout).
 AXIS_COMPONENT_MIN = 0.75
+#: ``diagonals`` choices of ``SonarGeometry.obstacle_states``: "activation" (Table I as built:
+#: a 45-degree beam feeds the activation, no axis) or "unexplained" (a 45-degree return that no
+#: neighbouring axis beam explains as one wall also enters both axes it looks along).
+DIAGONAL_RULES = ("activation", "unexplained")
+#: A beam looks along an axis for the "unexplained" rule when its direction has at least this
+#: component along it (cos 60 deg): the 45-degree beams on both of theirs.
+DIAGONAL_COMPONENT_MIN = 0.5
+#: A diagonal return p and an axis beam's return q along the diagonal's other axis j are one
+#: wall when p[j] / q[j] lies in this band: 1 / (1 + tan psi) for a wall turned by psi from
+#: facing that beam, so |psi| up to about 32 degrees.
+WALL_RATIO_BAND = (0.6, 2.4)
 #: Distance over which the activation ramps from 0 to 1 (Table I's divisor of 3 m).
 ACTIVATION_RAMP_M = 3.0
 #: Table I's critic: an obstacle farther than this along an axis scores +1 (safe), m.
@@ -57,6 +68,7 @@ def obstacle_state(
     directions_body: np.ndarray,
     max_range: float = OBSTACLE_RANGE_M,
     per_side: bool = True,
+    diagonals: str = "activation",
 ) -> ObstacleState:
     """Codify one sonar scan as Table I's obstacle centre and activation.
 
@@ -93,6 +105,8 @@ def obstacle_state(
         directions_body: (N, 3) unit beam axes, body frame.
         max_range: returns beyond this are ignored, metres (Table I: 4 m).
         per_side: split each axis's beams by side (see above).
+        diagonals: "activation" (the above) or "unexplained" (``SonarGeometry
+            .obstacle_states``).
 
     Returns:
         The codified ``ObstacleState``.
@@ -100,7 +114,9 @@ def obstacle_state(
     r = np.asarray(ranges, dtype=float)
     if r.ndim != 1:
         raise ValueError(f"ranges must be 1-D (one per transducer), got shape {r.shape}")
-    return obstacle_states(r[None], origins_body, directions_body, max_range, per_side)[0]
+    return obstacle_states(r[None], origins_body, directions_body, max_range, per_side, diagonals)[
+        0
+    ]
 
 
 #: A side of an axis with this many candidate beams or more has its mean summed by numpy's
@@ -167,8 +183,37 @@ class SonarGeometry:
         large = [g for g, beams in enumerate(members) if len(beams) >= PAIRWISE_SUM_MIN]
         return index, present, axes, large
 
+    def _with_diagonals(
+        self, centre: np.ndarray, points: np.ndarray, valid: np.ndarray
+    ) -> np.ndarray:
+        """``centre`` ((N, 3)) with the unexplained diagonal returns entered
+        (``obstacle_states``' ``diagonals="unexplained"``)."""
+        d = self.directions_body
+        out = centre.copy()
+        low, high = WALL_RATIO_BAND
+        for i in np.flatnonzero(np.all(np.abs(d) < AXIS_COMPONENT_MIN, axis=1)):
+            along = [k for k in range(3) if abs(d[i, k]) >= DIAGONAL_COMPONENT_MIN]
+            if len(along) < 2:
+                continue
+            p = points[:, i]
+            explained = np.zeros(len(out), dtype=bool)
+            for j in along:
+                side = np.sign(d[i, j])
+                for b in np.flatnonzero(side * d[:, j] >= AXIS_COMPONENT_MIN):
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        ratio = p[:, j] / points[:, b, j]
+                    explained |= valid[:, b] & (ratio >= low) & (ratio <= high)
+            for k in along:
+                enter = valid[:, i] & ~explained & (np.abs(p[:, k]) < np.abs(out[:, k]))
+                out[:, k] = np.where(enter, p[:, k], out[:, k])
+        return out
+
     def obstacle_states(
-        self, ranges: np.ndarray, max_range: float = OBSTACLE_RANGE_M, per_side: bool = True
+        self,
+        ranges: np.ndarray,
+        max_range: float = OBSTACLE_RANGE_M,
+        per_side: bool = True,
+        diagonals: str = "activation",
     ) -> list[ObstacleState]:
         """``obstacle_state`` of every row of ``ranges`` ((N, B) metres, inf = no return), in
         one pass over the scan axis: the same bits as the scans one at a time.
@@ -177,7 +222,17 @@ class SonarGeometry:
         points adds them (from 0.0, one after another, in beam order, for fewer than
         ``PAIRWISE_SUM_MIN`` points: tests/test_batch_perception.py pins it on random scans);
         a side with that many candidate beams or more is averaged by ``.mean()`` itself.
+
+        ``diagonals="unexplained"`` (not Table I's; docs/obstacles.md): a return of a beam that
+        looks along no axis alone (the 45-degree beams) enters the centre of each axis k it
+        looks along (``DIAGONAL_COMPONENT_MIN``), as the coordinate p[k] of its point when that
+        is nearer than the axis's own, unless it is explained as one wall with an axis beam on
+        the diagonal's side of one of those axes j (that beam's return q with p[j] / q[j] in
+        ``WALL_RATIO_BAND``): then it enters none, and a wall the axis beams see is codified as
+        built; a pillar at 45 degrees, which no axis beam sees, is ahead and to the side.
         """
+        if diagonals not in DIAGONAL_RULES:
+            raise ValueError(f"diagonals must be one of {DIAGONAL_RULES}, got {diagonals!r}")
         if not max_range > 0.0:
             raise ValueError(f"max_range must be positive, got {max_range}")
         r = np.asarray(ranges, dtype=float)
@@ -213,6 +268,8 @@ class SonarGeometry:
             centre = np.where(seen[:, :3] & seen[:, 3:], both, one)
         else:
             centre = np.where(seen, mean, far)
+        if diagonals == "unexplained":
+            centre = self._with_diagonals(centre, points, valid)
         centre = np.clip(centre, -max_range, max_range)
         distance = np.abs(centre)
         centre.setflags(write=False)
@@ -241,6 +298,7 @@ def obstacle_states(
     directions_body: np.ndarray,
     max_range: float = OBSTACLE_RANGE_M,
     per_side: bool = True,
+    diagonals: str = "activation",
 ) -> list[ObstacleState]:
     """``obstacle_state`` of each row of ``ranges`` ((N, B), one scan a row) on one beam
     geometry, in one vectorised pass (``SonarGeometry.obstacle_states``): the same bits as
@@ -249,7 +307,7 @@ def obstacle_states(
     o = np.asarray(origins_body, dtype=float)
     d = np.asarray(directions_body, dtype=float)
     geometry = _geometry(o.shape, d.shape, o.tobytes(), d.tobytes())
-    return geometry.obstacle_states(ranges, max_range, per_side)
+    return geometry.obstacle_states(ranges, max_range, per_side, diagonals)
 
 
 @functools.lru_cache(maxsize=16)
