@@ -69,7 +69,7 @@ class _Recorder:
     def __init__(self, physics) -> None:  # noqa: ANN001
         self.physics = physics
         m = physics.model.ptr
-        surround = physics._surroundings  # the geoms the hull can touch (odin_mj.sim.clearance)
+        surround = physics.surroundings  # the geoms the hull can touch (odin_mj.sim.clearance)
         self.hull, self.obstacles = surround.hull, [int(g) for g in surround.others]
         self.vehicle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, names.VEHICLE_BODY)
         self.cams, self.rays = _beam_rays(m)

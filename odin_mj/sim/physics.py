@@ -426,6 +426,11 @@ class OdinPhysics(dm_mujoco.Physics):
         return self.rotation_world().T @ rel
 
     # ------------------------------------------------------------------ contacts
+    @property
+    def surroundings(self) -> HullSurroundings:
+        """The geoms the hull can touch and the queries on them (``odin_mj.sim.clearance``)."""
+        return self._surroundings
+
     def hull_contacts(self) -> int:
         """Number of active contacts between the hull and anything: the pool's walls and
         floor, and any other geom the model holds (``odin_mj.sim.clearance``)."""
