@@ -52,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--water-restoration",
         action="store_true",
         help="undo the water's colour cast before the segmentation (docs/water.md, "
-        "Restoration; default: off, the frame as it is)",
+        "Restoration); off: the frame as it is (default: off)",
     )
     add_out(parser, "runs/detector", "detector_range.json, detector_range.png")
     add_no_progress(parser)

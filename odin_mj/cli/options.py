@@ -305,7 +305,7 @@ def add_water(parser: argparse.ArgumentParser, levels: Iterable[str]) -> None:
         action="store_true",
         help="undo the water's colour cast before the detector's colour segmentation, at a "
         "ladder of ranges checked against each blob's size (docs/water.md, Restoration); "
-        "nothing to undo in clear water (default: off, the frame as it is)",
+        "nothing to undo in clear water; off: the frame as it is (default: off)",
     )
 
 
