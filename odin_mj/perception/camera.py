@@ -171,7 +171,8 @@ def _kept_below(det: Detection, mask: np.ndarray, below: np.ndarray) -> bool:
     x0, x1 = max(0, int(u - r)), min(w, int(math.ceil(u + r)))
     y0, y1 = max(0, int(v - r)), min(h, int(math.ceil(v + r)))
     here = cv2.countNonZero(mask[y0:y1, x0:x1])
-    return here > 0 and 2 * cv2.countNonZero(cv2.bitwise_and(mask, below)[y0:y1, x0:x1]) >= here
+    both = cv2.bitwise_and(mask[y0:y1, x0:x1], below[y0:y1, x0:x1])
+    return here > 0 and 2 * cv2.countNonZero(both) >= here
 
 
 class TargetDetector:
